@@ -1,0 +1,107 @@
+"""Typed configuration: dataclass schemas loaded with pydrake's `yaml_load_typed`.
+
+An unknown key fails loudly with its name. Overrides come as a YAML string merged over the file
+(as hardware_sim.py's --scenario_text does). A config is never mutated after loading: derive a
+new one with `dataclasses.replace`.
+"""
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TypeVar
+
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+from leeps_drake.systems.pd_controller import PdConfig
+
+T = TypeVar("T")
+
+TERRAIN_KINDS = ("flat", "rough", "slope", "stairs", "rock_jumbles", "stepping_stones", "tunnel",
+                 "barrier", "gap", "log_bridge", "course")
+
+
+@dataclass
+class PhysicsConfig:
+    """MultibodyPlant settings. SAP is required by the built-in PD (drake_bench.md)."""
+
+    time_step: float = 0.02  # [s] physics step; 0.01 and 0.005 are also stable
+    discrete_contact_approximation: str = "sap"
+    friction: float = 1.0  # [-] Coulomb friction of the terrain (the robot's is the same)
+
+
+@dataclass
+class TerrainConfig:
+    """Which tile to build."""
+
+    kind: str = "flat"  # one of TERRAIN_KINDS
+    difficulty: float = 0.0  # [0, 1]
+    seed: int = 0
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        if self.kind not in TERRAIN_KINDS:
+            raise ValueError(f"unknown terrain {self.kind!r}; known: {', '.join(TERRAIN_KINDS)}")
+        if not 0.0 <= self.difficulty <= 1.0:
+            raise ValueError(f"terrain difficulty {self.difficulty} is outside [0, 1]")
+
+
+@dataclass
+class SceneConfig:
+    """Everything `scene.build_scene` needs."""
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    pd: PdConfig = field(default_factory=PdConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    spawn_height: float = 0.32  # [m] base height above the ground under the start at reset
+
+
+def load_config(schema: type[T], path=None,
+                overrides=None) -> T:
+    """Loads `schema` from a YAML file (or its defaults), then merges a YAML override string."""
+    cfg = schema()
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"config file {path} does not exist")
+        cfg = _load(lambda: yaml_load_typed(schema=schema, filename=str(path), defaults=cfg),
+                    str(path))
+    if overrides:
+        cfg = _load(lambda: yaml_load_typed(schema=schema, data=overrides, defaults=cfg),
+                    "--set overrides")
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg) -> None:
+    """Calls `validate()` on every nested dataclass that has one (yaml loading skips
+    __post_init__ when it merges into defaults)."""
+    if not dataclasses.is_dataclass(cfg):
+        return
+    for f in dataclasses.fields(cfg):
+        validate(getattr(cfg, f.name))
+    if hasattr(cfg, "validate"):
+        cfg.validate()
+
+
+def _load(fn, where: str):
+    try:
+        return fn()
+    except (RuntimeError, ValueError, TypeError, KeyError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ValueError(f"bad config in {where}: {msg}") from None
+
+
+def dump_config(cfg) -> str:
+    return yaml_dump_typed(cfg)
+
+
+def save_config(cfg, run_dir: str | Path, name: str = "config.yaml") -> Path:
+    path = Path(run_dir) / name
+    path.write_text(dump_config(cfg))
+    return path
+
+
+def replace(cfg: T, **changes) -> T:
+    return dataclasses.replace(cfg, **changes)

@@ -1,0 +1,100 @@
+"""Build the leeps_drake Drake diagram from a SceneConfig.
+
+    plant + scene graph + A1 (built-in PD) + PdController + terrain tile
+    [+ ScanDotSensor] [+ depth camera] [+ Meshcat visualizer]
+
+Exported ports: `action` (PdController input, 12, policy order), `state` (plant state),
+and, when added, `terrain_scan`, `apex_scan`, `depth`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.framework import DiagramBuilder
+
+from leeps_drake.config import SceneConfig
+from leeps_drake.robot import A1Handles, add_a1, standing_positions
+from leeps_drake.systems.pd_controller import PdController, add_pd_controller
+from leeps_drake.terrain.tile import Tile
+
+
+@dataclass
+class Scene:
+    """A built diagram and handles into it."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    handles: A1Handles
+    pd: PdController
+    tile: Tile
+    config: SceneConfig
+    scan_sensor: object = None
+    depth: object = None  # (RgbdSensor, DepthPreprocessor) or None
+    meshcat_visualizer: object = None
+
+    def start_positions(self, x_offset=(0.0, 0.0), yaw_offset: float = 0.0) -> np.ndarray:
+        """Plant q for the tile's start pose, base `spawn_height` above the ground there."""
+        x, y, z, yaw = self.tile.start_xyz_yaw
+        return standing_positions(self.plant, self.handles,
+                                  [x + x_offset[0], y + x_offset[1],
+                                   z + self.config.spawn_height], yaw + yaw_offset)
+
+    def set_start(self, root_context) -> None:
+        """Puts the robot at the tile's start, joints at the default pose, at rest."""
+        pc = self.plant.GetMyMutableContextFromRoot(root_context)
+        self.plant.SetPositions(pc, self.start_positions())
+        self.plant.SetVelocities(pc, np.zeros(self.plant.num_velocities()))
+
+
+def make_scene_tile(config: SceneConfig) -> Tile:
+    from leeps_drake.terrain.generators import make_tile
+    t = config.terrain
+    return make_tile(t.kind, t.difficulty, np.random.default_rng(t.seed))
+
+
+def add_plant_and_robot(builder, config: SceneConfig):
+    """The plant, scene graph and A1 with built-in PD gains (not finalized)."""
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=config.physics.time_step,
+                             discrete_contact_approximation=(
+                                 config.physics.discrete_contact_approximation)), builder)
+    handles = add_a1(plant, kp=config.pd.kp, kd=config.pd.kd)
+    return plant, scene_graph, handles
+
+
+def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
+                scan_config=None, depth_config=None) -> Scene:
+    """Builds the diagram. `tile` overrides config.terrain; `meshcat` adds a visualizer."""
+    from leeps_drake.terrain.drake_geometry import add_tile_geometry
+    tile = make_scene_tile(config) if tile is None else tile
+    builder = DiagramBuilder()
+    plant, scene_graph, handles = add_plant_and_robot(builder, config)
+    add_tile_geometry(plant, tile, friction=config.physics.friction)
+    plant.Finalize()
+    pd = add_pd_controller(builder, plant, handles, config.pd)
+    builder.ExportInput(pd.get_input_port(), "action")
+    builder.ExportOutput(plant.get_state_output_port(), "state")
+    scan_sensor = None
+    if scan_config is not None:
+        from leeps_drake.systems.scan_dots import add_scan_dot_sensor
+        scan_sensor = add_scan_dot_sensor(builder, plant, scene_graph, handles.base_body,
+                                          scan_config)
+        builder.ExportOutput(scan_sensor.GetOutputPort("terrain_scan"), "terrain_scan")
+        builder.ExportOutput(scan_sensor.GetOutputPort("apex_scan"), "apex_scan")
+    depth = None
+    if depth_config is not None:
+        from leeps_drake.systems.depth_camera import add_depth_camera
+        depth = add_depth_camera(builder, plant, scene_graph, handles.camera_frame, depth_config)
+        builder.ExportOutput(depth[1].get_output_port(), "depth")
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+    diagram = builder.Build()
+    return Scene(diagram=diagram, plant=plant, scene_graph=scene_graph, handles=handles, pd=pd,
+                 tile=tile, config=config, scan_sensor=scan_sensor, depth=depth,
+                 meshcat_visualizer=visualizer)

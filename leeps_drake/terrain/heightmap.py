@@ -1,0 +1,157 @@
+"""Exact height and ceiling maps of convex polytopes on a regular grid.
+
+Every terrain in leeps_drake is a set of convex polytopes (boxes, possibly rotated) standing on a
+floor half-space at ``FLOOR_Z``. A vertical line through a grid cell centre meets each polytope
+in one interval [z_lo, z_hi]. From the floor upwards, intervals that touch the current ground
+(z_lo <= ground + TOUCH_EPS) raise it to their z_hi: that is the *height map*. The lowest z_lo of
+the intervals that float above the final ground is the *ceiling map* (+inf: open sky).
+
+The same functions serve the terrain generators (which know their boxes) and the QueryObject
+scan-dot path (which reads the boxes back from SceneGraph), so both see identical maps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FLOOR_Z = -1.0  # [m] the pit floor under every tile; walkable tops sit near z = 0
+TOUCH_EPS = 0.01  # [m] an interval starting this close above the ground rests on it
+NO_CEILING = np.inf
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """A regular grid of cell centres: x = x0 + i*resolution, y = y0 + j*resolution."""
+
+    x0: float  # [m] x of cell (0, 0)'s centre
+    y0: float  # [m] y of cell (0, 0)'s centre
+    nx: int
+    ny: int
+    resolution: float  # [m]
+
+    @property
+    def xs(self) -> np.ndarray:
+        return self.x0 + self.resolution * np.arange(self.nx)
+
+    @property
+    def ys(self) -> np.ndarray:
+        return self.y0 + self.resolution * np.arange(self.ny)
+
+    @staticmethod
+    def covering(x_min: float, x_max: float, y_min: float, y_max: float,
+                 resolution: float) -> "GridSpec":
+        nx = int(np.ceil((x_max - x_min) / resolution)) + 1
+        ny = int(np.ceil((y_max - y_min) / resolution)) + 1
+        return GridSpec(x_min, y_min, nx, ny, resolution)
+
+
+def box_planes(center, size, rotation) -> tuple[np.ndarray, np.ndarray]:
+    """Half-space form {p : normals @ p <= offsets} of a box (centre, full size, R_WB)."""
+    R = np.asarray(rotation, dtype=float).reshape(3, 3)
+    c = np.asarray(center, dtype=float)
+    h = 0.5 * np.asarray(size, dtype=float)
+    normals = np.concatenate([R.T, -R.T])  # rows: +/- box axes in W
+    offsets = np.concatenate([R.T @ c + h, -(R.T @ c) + h])
+    return normals, offsets
+
+
+def vertical_intervals(normals: np.ndarray, offsets: np.ndarray, x: np.ndarray,
+                       y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[z_lo, z_hi] where the vertical lines through (x, y) cross a convex polytope.
+
+    Lines that miss the polytope get z_lo = +inf, z_hi = -inf (an empty interval).
+    """
+    lo = np.full(np.shape(x), -np.inf)
+    hi = np.full(np.shape(x), np.inf)
+    for (nx_, ny_, nz_), d in zip(normals, offsets):
+        rhs = d - nx_ * x - ny_ * y  # constraint: nz * z <= rhs
+        if abs(nz_) < 1e-12:
+            miss = rhs < 0.0
+            lo = np.where(miss, np.inf, lo)
+            hi = np.where(miss, -np.inf, hi)
+        elif nz_ > 0:
+            hi = np.minimum(hi, rhs / nz_)
+        else:
+            lo = np.maximum(lo, rhs / nz_)
+    empty = lo > hi
+    return np.where(empty, np.inf, lo), np.where(empty, -np.inf, hi)
+
+
+def rasterize_polytopes(polytopes: list[tuple[np.ndarray, np.ndarray]], grid: GridSpec,
+                        floor_z: float = FLOOR_Z) -> tuple[np.ndarray, np.ndarray]:
+    """Height and ceiling maps, shape (nx, ny), of polytopes given as (normals, offsets)."""
+    X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
+    pieces = []  # (slice_x, slice_y, lo, hi) over each polytope's footprint only
+    for normals, offsets in polytopes:
+        sx, sy = _footprint(normals, offsets, grid)
+        if sx is None:
+            continue
+        lo, hi = vertical_intervals(normals, offsets, X[sx, sy], Y[sx, sy])
+        pieces.append((sx, sy, lo, hi))
+    height = np.full((grid.nx, grid.ny), floor_z)
+    # Fixpoint: stacks (a rock on a step on the slab) need one pass per layer.
+    for _ in range(len(pieces) + 1):
+        changed = False
+        for sx, sy, lo, hi in pieces:
+            g = height[sx, sy]
+            new = np.where((lo <= g + TOUCH_EPS) & (hi > g), hi, g)
+            if np.any(new != g):
+                height[sx, sy] = new
+                changed = True
+        if not changed:
+            break
+    ceiling = np.full((grid.nx, grid.ny), NO_CEILING)
+    for sx, sy, lo, hi in pieces:
+        g = height[sx, sy]
+        floating = (lo > g + TOUCH_EPS) & np.isfinite(lo)
+        ceiling[sx, sy] = np.where(floating, np.minimum(ceiling[sx, sy], lo), ceiling[sx, sy])
+    return height, ceiling
+
+
+def rasterize_boxes(centers, sizes, rotations, grid: GridSpec,
+                    floor_z: float = FLOOR_Z) -> tuple[np.ndarray, np.ndarray]:
+    """Height and ceiling maps of boxes (K, 3) centres, (K, 3) sizes, (K, 3, 3) R_WB."""
+    polys = [box_planes(c, s, R) for c, s, R in zip(centers, sizes, rotations)]
+    return rasterize_polytopes(polys, grid, floor_z)
+
+
+def _footprint(normals, offsets, grid: GridSpec):
+    """Index slices of the cells under a polytope's xy bounding box (None if off the grid)."""
+    verts = _vertices(normals, offsets)
+    if verts is None:
+        return None, None
+    lo = np.floor((verts[:, :2].min(0) - [grid.x0, grid.y0]) / grid.resolution).astype(int) - 1
+    hi = np.ceil((verts[:, :2].max(0) - [grid.x0, grid.y0]) / grid.resolution).astype(int) + 2
+    lo = np.maximum(lo, 0)
+    hi = np.minimum(hi, [grid.nx, grid.ny])
+    if np.any(hi <= lo):
+        return None, None
+    return slice(lo[0], hi[0]), slice(lo[1], hi[1])
+
+
+def _vertices(normals, offsets):
+    """Vertices of a bounded polytope by intersecting plane triples (small F only)."""
+    F = len(normals)
+    pts = []
+    for i in range(F):
+        for j in range(i + 1, F):
+            for k in range(j + 1, F):
+                A = normals[[i, j, k]]
+                if abs(np.linalg.det(A)) < 1e-9:
+                    continue
+                p = np.linalg.solve(A, offsets[[i, j, k]])
+                if np.all(normals @ p <= offsets + 1e-7):
+                    pts.append(p)
+    return np.array(pts) if pts else None
+
+
+def sample_nearest(grid: GridSpec, values: np.ndarray, x: np.ndarray, y: np.ndarray,
+                   out: np.ndarray | None = None) -> np.ndarray:
+    """Map values at world points (x, y) from the nearest cell; off-grid points clamp to the edge.
+
+    Nearest-cell rather than bilinear: interpolation would smear a barrier's or a gap's edge.
+    """
+    i = np.clip(np.rint((x - grid.x0) / grid.resolution), 0, grid.nx - 1).astype(np.intp)
+    j = np.clip(np.rint((y - grid.y0) / grid.resolution), 0, grid.ny - 1).astype(np.intp)
+    return np.take(values.ravel(), i * grid.ny + j, out=out)
