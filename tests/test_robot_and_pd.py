@@ -18,7 +18,7 @@ from leeps_drake.systems.pd_controller import PdConfig, add_pd_controller, joint
 PARAMS = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "a1_parameters.yaml"
 
 
-def _flat_world(dt, pd=PdConfig()):
+def _flat_world(dt, pd=PdConfig(), gravity=True):
     builder = DiagramBuilder()
     plant, sg = AddMultibodyPlant(MultibodyPlantConfig(
         time_step=dt, discrete_contact_approximation="sap"), builder)
@@ -27,6 +27,8 @@ def _flat_world(dt, pd=PdConfig()):
     AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
     plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "ground",
                                     props)
+    if not gravity:
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     plant.Finalize()
     ctl = add_pd_controller(builder, plant, h, pd)
     builder.ExportInput(ctl.get_input_port(), "action")
@@ -96,19 +98,21 @@ def test_stands_for_5s(dt):
 
 
 def test_robot_follows_new_targets():
-    """Two different targets in a row: the joints follow both (catches stale input caches)."""
-    diagram, plant, h = _flat_world(0.01)
+    """Two different targets in a row: the joints follow both (catches stale input caches).
+
+    Floating without gravity, so that only the PD acts on the joints."""
+    diagram, plant, h = _flat_world(0.01, gravity=False)
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     pc = plant.GetMyMutableContextFromRoot(ctx)
-    plant.SetPositions(pc, standing_positions(plant, h, [0, 0, 0.32]))
+    plant.SetPositions(pc, standing_positions(plant, h, [0, 0, 1.0]))
     port = diagram.get_input_port(0)
     fixed = port.FixValue(ctx, np.zeros(12))
     qi = h.q_indices(plant)
-    for target in (0.25, -0.25):
+    for target in (0.3, -0.3):
         a = np.zeros(12)
-        a[0] = target / 0.25  # FL hip
+        a[1::3] = target / 0.25  # every thigh: the robot crouches, then rises
         fixed.GetMutableData().set_value(a)
         sim.AdvanceTo(ctx.get_time() + 1.0)
         q = plant.GetPositions(pc)[qi]
-        assert abs(q[0] - (DEFAULT_Q[0] + target)) < 0.1
+        np.testing.assert_allclose(q[1::3], DEFAULT_Q[1::3] + target, atol=0.01)
