@@ -88,7 +88,7 @@ def validate(cfg) -> None:
 def _load(fn, where: str):
     try:
         return fn()
-    except (RuntimeError, ValueError, TypeError, KeyError) as e:
+    except (RuntimeError, ValueError, TypeError, KeyError, AssertionError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise ValueError(f"bad config in {where}: {msg}") from None
 

@@ -66,7 +66,8 @@ def add_plant_and_robot(builder, config: SceneConfig):
 
 
 def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
-                scan_config=None, depth_config=None) -> Scene:
+                scan_config=None, depth_config=None, policy=None,
+                show_scans: bool = False) -> Scene:
     """Builds the diagram. `tile` overrides config.terrain; `meshcat` adds a visualizer."""
     from leeps_drake.terrain.drake_geometry import add_tile_geometry
     tile = make_scene_tile(config) if tile is None else tile

@@ -116,3 +116,15 @@ def test_robot_follows_new_targets():
         sim.AdvanceTo(ctx.get_time() + 1.0)
         q = plant.GetPositions(pc)[qi]
         np.testing.assert_allclose(q[1::3], DEFAULT_Q[1::3] + target, atol=0.01)
+
+
+def test_pd_controller_system_matches_joint_targets():
+    from leeps_drake.systems.pd_controller import PdController
+    cfg = PdConfig(action_scale=0.25, action_clip=4.8)
+    pd = PdController(config=cfg)
+    ctx = pd.CreateDefaultContext()
+    a = np.linspace(-10, 10, 12)
+    pd.get_input_port().FixValue(ctx, a)
+    x = pd.get_output_port().Eval(ctx)
+    np.testing.assert_allclose(x[:12], joint_targets(a, cfg))
+    np.testing.assert_allclose(x[12:], 0.0)

@@ -9,7 +9,8 @@ stable at dt = 0.02 and the fastest: an explicit PD torque loop chatters there.
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import AffineSystem, Saturation
 
 from leeps_drake.robot import DEFAULT_Q, Q_LOWER, Q_UPPER
 
@@ -33,7 +34,7 @@ def joint_targets(actions: np.ndarray, config: PdConfig, default_q: np.ndarray =
     return np.clip(q, Q_LOWER, Q_UPPER, out=q)
 
 
-class PdController(LeafSystem):
+class PdController(Diagram):
     """Maps policy actions to the plant's desired-state input (built-in PD tracks it).
 
     .. pydrake_system::
@@ -47,23 +48,30 @@ class PdController(LeafSystem):
     action: 12 residual joint angles in action units, policy order (robot.JOINT_NAMES).
     desired_state: [q*(12), v*=0 (12)] in the model instance's actuator order, which add_a1 makes
     equal to the policy order; connect it to plant.get_desired_state_input_port(model).
-    The output depends only on the action, so it is computed once per new action, not per
-    physics step.
+    q* = clip(q_default + action_scale * clip(action, +-action_clip), joint limits), the same map
+    as `joint_targets`. It is a Diagram of C++ primitives (Saturation -> AffineSystem ->
+    Saturation), not a Python LeafSystem: a Python system in the physics loop costs a trampoline
+    dispatch per physics step (measured 13-30% slower; benchmarks/sim_speed.py).
     """
 
     def __init__(self, *, config: PdConfig, default_q: np.ndarray = DEFAULT_Q):
         super().__init__()
-        self._config = config
-        self._default_q = np.asarray(default_q, dtype=float)
-        self._action = self.DeclareVectorInputPort("action", 12)
-        self.DeclareVectorOutputPort(
-            "desired_state", 24, self._calc_desired_state,
-            prerequisites_of_calc={self.input_port_ticket(self._action.get_index())})
-
-    def _calc_desired_state(self, context, output: BasicVector):
-        x = output.get_mutable_value()
-        x[12:] = 0.0
-        x[:12] = joint_targets(self._action.Eval(context), self._config, self._default_q)
+        builder = DiagramBuilder()
+        c = config.action_clip
+        clip = builder.AddNamedSystem("action_clip", Saturation(np.full(12, -c), np.full(12, c)))
+        D = np.vstack([config.action_scale * np.eye(12), np.zeros((12, 12))])
+        y0 = np.concatenate([np.asarray(default_q, dtype=float), np.zeros(12)])
+        affine = builder.AddNamedSystem("targets", AffineSystem(
+            A=np.zeros((0, 0)), B=np.zeros((0, 12)), f0=np.zeros(0), C=np.zeros((24, 0)), D=D,
+            y0=y0))
+        big = np.full(12, np.inf)
+        limits = builder.AddNamedSystem("joint_limits", Saturation(
+            np.concatenate([Q_LOWER, -big]), np.concatenate([Q_UPPER, big])))
+        builder.Connect(clip.get_output_port(), affine.get_input_port())
+        builder.Connect(affine.get_output_port(), limits.get_input_port())
+        builder.ExportInput(clip.get_input_port(), "action")
+        builder.ExportOutput(limits.get_output_port(), "desired_state")
+        builder.BuildInto(self)
 
 
 def add_pd_controller(builder, plant, handles, config: PdConfig) -> PdController:

@@ -16,6 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 FLOOR_Z = -1.0  # [m] the pit floor under every tile; walkable tops sit near z = 0
+# The floor is a FLOOR_SIZE x FLOOR_SIZE x 1 m box with its top at FLOOR_Z, not a HalfSpace: an
+# infinite AABB among many anchored boxes crashes FCL's anchored-geometry tree in Drake 1.51.
+FLOOR_SIZE = 200.0  # [m]
 TOUCH_EPS = 0.01  # [m] an interval starting this close above the ground rests on it
 NO_CEILING = np.inf
 
@@ -79,12 +82,18 @@ def vertical_intervals(normals: np.ndarray, offsets: np.ndarray, x: np.ndarray,
 
 
 def rasterize_polytopes(polytopes: list[tuple[np.ndarray, np.ndarray]], grid: GridSpec,
-                        floor_z: float = FLOOR_Z) -> tuple[np.ndarray, np.ndarray]:
-    """Height and ceiling maps, shape (nx, ny), of polytopes given as (normals, offsets)."""
+                        floor_z: float = FLOOR_Z,
+                        vertices: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Height and ceiling maps, shape (nx, ny), of polytopes given as (normals, offsets).
+
+    ``vertices`` (each polytope's (V, 3) corners) is optional: it saves solving for them.
+    """
     X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
+    if vertices is None:
+        vertices = [_vertices(n, d) for n, d in polytopes]
     pieces = []  # (slice_x, slice_y, lo, hi) over each polytope's footprint only
-    for normals, offsets in polytopes:
-        sx, sy = _footprint(normals, offsets, grid)
+    for (normals, offsets), verts in zip(polytopes, vertices):
+        sx, sy = _footprint(verts, grid)
         if sx is None:
             continue
         lo, hi = vertical_intervals(normals, offsets, X[sx, sy], Y[sx, sy])
@@ -113,13 +122,20 @@ def rasterize_boxes(centers, sizes, rotations, grid: GridSpec,
                     floor_z: float = FLOOR_Z) -> tuple[np.ndarray, np.ndarray]:
     """Height and ceiling maps of boxes (K, 3) centres, (K, 3) sizes, (K, 3, 3) R_WB."""
     polys = [box_planes(c, s, R) for c, s, R in zip(centers, sizes, rotations)]
-    return rasterize_polytopes(polys, grid, floor_z)
+    return rasterize_polytopes(polys, grid, floor_z,
+                               [box_corners(c, s, R) for c, s, R in zip(centers, sizes, rotations)])
 
 
-def _footprint(normals, offsets, grid: GridSpec):
+def box_corners(center, size, rotation) -> np.ndarray:
+    """(8, 3) corners of a box (centre, full size, R_WB) in W."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    R = np.asarray(rotation, dtype=float).reshape(3, 3)
+    return np.asarray(center, dtype=float) + (signs * (0.5 * np.asarray(size, dtype=float))) @ R.T
+
+
+def _footprint(verts, grid: GridSpec):
     """Index slices of the cells under a polytope's xy bounding box (None if off the grid)."""
-    verts = _vertices(normals, offsets)
-    if verts is None:
+    if verts is None or len(verts) == 0:
         return None, None
     lo = np.floor((verts[:, :2].min(0) - [grid.x0, grid.y0]) / grid.resolution).astype(int) - 1
     hi = np.ceil((verts[:, :2].max(0) - [grid.x0, grid.y0]) / grid.resolution).astype(int) + 2

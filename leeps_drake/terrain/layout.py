@@ -1,0 +1,124 @@
+"""Box helpers and the course layout: start platform, obstacles chained along +x, landing.
+
+An `Obstacle` is a set of boxes in a local frame whose x = 0 is its entry edge (where the platform
+before it ends) and x = ``length`` its exit edge; it enters and leaves at ground height z = 0 and
+spans the course width centred on y = 0. `assemble_tile` puts a start platform before it, a
+landing platform after it and the target on the landing; the same call chains several obstacles
+with flat spacers for a combined course.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from leeps_drake.terrain.heightmap import FLOOR_Z, GridSpec
+from leeps_drake.terrain.tile import TILE_GRID, Tile
+
+IDENTITY = np.eye(3)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the platforms, start and target go around the obstacles."""
+
+    start_back: float = 1.0  # [m] start platform behind the start point (x = 0)
+    run_up: float = 1.5  # [m] flat ground from the start point to the first obstacle
+    spacer: float = 1.5  # [m] flat ground between chained obstacles
+    landing: float = 2.5  # [m] landing platform after the last obstacle
+    target_past_exit: float = 1.5  # [m] target distance past the last obstacle's exit edge
+    width: float = 2.4  # [m] course width, y in [-width/2, width/2]; beyond it lies the pit
+    grid_margin: float = 0.5  # [m] grid beyond the landing's end when a course outgrows TILE_GRID
+
+
+LAYOUT = Layout()
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """Boxes of one obstacle, local frame: x from the entry edge, ground z = 0, y centred."""
+
+    centers: np.ndarray  # (K, 3) [m] box centres
+    sizes: np.ndarray  # (K, 3) [m] full box sizes
+    rotations: np.ndarray  # (K, 3, 3) R_WB
+    length: float  # [m] entry edge to exit edge along +x
+    critical_name: str  # e.g. "gap width [m]"
+    critical_dimension: float  # [m] or [rad], see ranges.py
+
+
+def column(x0: float, x1: float, y0: float, y1: float, top: float,
+           bottom: float = FLOOR_Z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An axis-aligned box over [x0, x1] x [y0, y1] x [bottom, top]: (centre, size, R)."""
+    lo, hi = np.array([x0, y0, bottom]), np.array([x1, y1, top])
+    return 0.5 * (lo + hi), hi - lo, IDENTITY
+
+
+def slab(x0: float, x1: float, width: float, top: float = 0.0):
+    """A solid ground block across the course, standing on the floor, top at ``top``."""
+    return column(x0, x1, -0.5 * width, 0.5 * width, top)
+
+
+def rot_y(angle: float) -> np.ndarray:
+    """R_WB of a rotation about +y; rot_y(-a) tilts the box's +x axis upward by a."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R_WB = Rz(yaw) Ry(pitch) Rx(roll), Drake's RollPitchYaw convention."""
+    cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
+                              np.cos(yaw), np.sin(yaw))
+    Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return Rz @ Ry @ Rx
+
+
+def top_height(center, size, rotation) -> float:
+    """Highest z of a (possibly rotated) box: its highest corner."""
+    return float(center[2] + 0.5 * np.abs(rotation[2]) @ size)
+
+
+def stack(boxes: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(K, 3) centres, (K, 3) sizes, (K, 3, 3) rotations from (centre, size, R) triples."""
+    return (np.array([b[0] for b in boxes], dtype=float).reshape(-1, 3),
+            np.array([b[1] for b in boxes], dtype=float).reshape(-1, 3),
+            np.array([b[2] for b in boxes], dtype=float).reshape(-1, 3, 3))
+
+
+def obstacle(boxes: list, length: float, critical_name: str,
+             critical_dimension: float) -> Obstacle:
+    """An Obstacle from a list of (centre, size, R) triples (may be empty: a gap)."""
+    return Obstacle(*stack(boxes), float(length), critical_name, float(critical_dimension))
+
+
+def assemble_tile(kind: str, difficulty: float, obstacles: list[Obstacle],
+                  critical_name: str, critical_dimension: float,
+                  layout: Layout = LAYOUT) -> Tile:
+    """Start platform, the obstacles with spacers between, landing platform, start and target.
+
+    The robot starts at the origin facing +x; the target lies on the landing, on the centre line.
+    Uses TILE_GRID when the course fits in it (so single tiles stack into one array), else a grid
+    covering the course at the same resolution and y range.
+    """
+    w = layout.width
+    boxes = [slab(-layout.start_back, layout.run_up, w)]
+    x = layout.run_up
+    for k, ob in enumerate(obstacles):
+        if k > 0:
+            boxes.append(slab(x, x + layout.spacer, w))
+            x += layout.spacer
+        boxes += [(c + [x, 0.0, 0.0], s, R) for c, s, R in zip(ob.centers, ob.sizes, ob.rotations)]
+        x += ob.length
+    boxes.append(slab(x, x + layout.landing, w))
+    target = np.array([x + layout.target_past_exit, 0.0, 0.0])
+    end = x + layout.landing
+    g = TILE_GRID
+    x_max = g.x0 + (g.nx - 1) * g.resolution
+    grid = g if end <= x_max else GridSpec.covering(
+        g.x0, end + layout.grid_margin, g.y0, g.y0 + (g.ny - 1) * g.resolution, g.resolution)
+    centers, sizes, rotations = stack(boxes)
+    return Tile(kind=kind, difficulty=float(difficulty), box_centers=centers, box_sizes=sizes,
+                box_rotations=rotations, start_xyz_yaw=np.zeros(4), target=target,
+                critical_name=critical_name, critical_dimension=float(critical_dimension),
+                length=float(target[0]), grid=grid)

@@ -1,0 +1,64 @@
+"""How curriculum difficulty d in [0, 1] sets each terrain's critical dimension (linear in d).
+
+The one table of terrain ranges. At d = 0 every terrain is easy or almost flat; at d = 1 the
+parkour terrains go past the LEEPS paper's Table I (LEEPS A1 column), so the curriculum has room
+above the reported skill. Anchors: anchor_facts.md section 5.
+
+=================  ======================  ======  ======  ==========  ==========================
+kind               critical dimension      d = 0   d = 1   Table I     anchor / note
+=================  ======================  ======  ======  ==========  ==========================
+flat               none                    0       0       --          plain ground
+rough              block height [m]        0.02    0.15    --          EP 0.03+0.15d, LG 0.05+0.2d
+slope              slope angle [rad]       0.0     0.45    (0.4 Fig6)  LG/EP 0.4d (rise/run)
+stairs             step height [m]         0.05    0.20    --          LG 0.05+0.18d, tread 0.30
+rock_jumbles       max rock height [m]     0.05    0.30    yes         no anchor; tilted boxes
+stepping_stones    stone size [m]          0.60    0.18    0.20        LG 1.5(1.05-d); 20x20 cm
+(stepping_stones)  stone spacing [m]       0.05    0.25    0.20        LG 0.05..0.1; Fig6 0.2
+tunnel             clearance [m]           0.40    0.16    0.17        RPL crawl 0.5 -> 0.25
+barrier            barrier height [m]      0.20    0.80    0.75        RPL jump 0.2 -> 0.6
+gap                gap width [m]           0.10    1.10    1.00        EP 0.1+0.7d, RPL 0.2->1.0
+log_bridge         log width [m]           0.60    0.18    0.20        no anchor; proposal 0.6->0.2
+=================  ======================  ======  ======  ==========  ==========================
+
+Tunnel clearance is the ceiling's underside above the ground: the A1 trunk is 0.114 m tall and
+stands at ~0.3 m, a crawling A1 needs ~0.15 m. A combined course (``course.py``) uses one d for all
+its obstacles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Range:
+    """A dimension that moves linearly from ``easy`` (d = 0) to ``hard`` (d = 1)."""
+
+    name: str  # what is measured, with its unit
+    easy: float  # value at d = 0
+    hard: float  # value at d = 1
+
+    def at(self, difficulty: float) -> float:
+        return self.easy + (self.hard - self.easy) * difficulty
+
+
+RANGES: dict[str, Range] = {
+    "flat": Range("none (flat)", 0.0, 0.0),
+    "rough": Range("block height [m]", 0.02, 0.15),
+    "slope": Range("slope angle [rad]", 0.0, 0.45),
+    "stairs": Range("step height [m]", 0.05, 0.20),
+    "rock_jumbles": Range("max rock height [m]", 0.05, 0.30),
+    "stepping_stones": Range("stone size [m]", 0.60, 0.18),
+    "tunnel": Range("clearance [m]", 0.40, 0.16),
+    "barrier": Range("barrier height [m]", 0.20, 0.80),
+    "gap": Range("gap width [m]", 0.10, 1.10),
+    "log_bridge": Range("log width [m]", 0.60, 0.18),
+}
+STONE_SPACING = Range("stone spacing [m]", 0.05, 0.25)  # the stepping stones' second dimension
+
+
+def check_difficulty(difficulty: float) -> float:
+    """Returns difficulty as a float; ValueError outside [0, 1] (or NaN)."""
+    d = float(difficulty)
+    if not 0.0 <= d <= 1.0:
+        raise ValueError(f"difficulty must lie in [0, 1], got {difficulty!r}")
+    return d

@@ -1,0 +1,121 @@
+"""Curriculum bookkeeping: promotion, demotion, clamping, wrapping, checkpoints, progress."""
+import numpy as np
+import pytest
+
+from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum,
+                                            traversed_fraction)
+from leeps_drake.terrain.generators import make_tile
+
+KINDS = ("gap", "barrier", "tunnel")
+
+
+def curriculum(num_envs=6, num_levels=10, max_init_level=0, seed=0):
+    return TerrainCurriculum(KINDS, num_levels, max_init_level, np.random.default_rng(seed),
+                             num_envs=num_envs)
+
+
+def test_envs_start_at_the_easiest_level_in_kind_blocks():
+    c = curriculum()
+    assert np.all(c.levels == 0)
+    assert [c.kind_of(i) for i in range(6)] == ["gap", "gap", "barrier", "barrier", "tunnel",
+                                               "tunnel"]
+    assert c.assignment(3) == ("barrier", 0.0)
+
+
+def test_initial_levels_stay_within_max_init_level():
+    c = curriculum(num_envs=200, max_init_level=3)
+    assert c.levels.min() == 0 and c.levels.max() == 3
+
+
+def test_difficulty_of_levels():
+    c = curriculum(num_levels=5)
+    np.testing.assert_allclose(c.difficulty(np.arange(5)), [0.0, 0.25, 0.5, 0.75, 1.0])
+    assert curriculum(num_levels=1).difficulty(0) == 0.0
+
+
+def test_promote_above_sixty_percent_only():
+    c = curriculum()
+    c.levels[:] = 4
+    c.update([0, 1, 2], [0.61, 0.6, 1.0], [False, False, False])
+    assert list(c.levels[:3]) == [5, 4, 5]  # 0.6 exactly: not more than 60 %, not a failure
+
+
+def test_demote_on_failure_and_on_low_progress_but_not_below_zero():
+    c = curriculum()
+    c.levels[:] = [3, 3, 3, 0, 3, 3]
+    c.update(np.arange(6), [0.55, 0.2, 0.2, 0.0, 0.9, 0.55], [True, False, True, True, True, False])
+    # early termination, low progress, both, clamp at 0, promoted despite a late fall, stays
+    assert list(c.levels) == [2, 2, 2, 0, 4, 3]
+
+
+def test_thresholds_are_configurable():
+    c = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=3,
+                          thresholds=CurriculumThresholds(promote_fraction=0.9,
+                                                          fail_fraction=0.1))
+    c.levels[:] = 5
+    c.update([0, 1, 2], [0.8, 0.05, 0.95], [False, False, False])
+    assert list(c.levels) == [5, 4, 6]
+
+
+def test_promotion_past_the_top_goes_to_a_random_level():
+    c = curriculum(num_envs=300, num_levels=5)
+    c.levels[:] = 4
+    c.update(np.arange(300), np.ones(300), np.zeros(300, bool))
+    assert c.levels.min() >= 0 and c.levels.max() <= 4
+    assert len(np.unique(c.levels)) == 5  # spread over all levels, not stuck at the top
+    c.levels[:] = 3
+    c.update([0], [1.0], [False])
+    assert c.levels[0] == 4  # below the top: plain promotion
+
+
+def test_update_touches_only_the_given_envs():
+    c = curriculum()
+    c.update([2], [1.0], [False])
+    assert list(c.levels) == [0, 0, 1, 0, 0, 0]
+
+
+def test_mean_level_per_kind():
+    c = curriculum()
+    c.levels[:] = [0, 2, 4, 4, 1, 2]
+    assert c.mean_level_per_kind() == {"gap": 1.0, "barrier": 4.0, "tunnel": 1.5}
+
+
+def test_state_dict_round_trip_resumes_levels_and_randomness():
+    a = curriculum(num_envs=50, num_levels=4, max_init_level=3, seed=1)
+    a.update(np.arange(50), np.linspace(0, 1, 50), np.zeros(50, bool))
+    state = a.state_dict()
+    b = curriculum(num_envs=50, num_levels=4, seed=99)
+    b.load_state_dict(state)
+    np.testing.assert_array_equal(a.levels, b.levels)
+    for c in (a, b):
+        c.levels[:] = 3
+        c.update(np.arange(50), np.ones(50), np.zeros(50, bool))  # random wrap at the top
+    np.testing.assert_array_equal(a.levels, b.levels)
+    saved = a.state_dict()
+    saved["levels"][:] = -1  # the saved arrays are copies
+    assert np.all(a.levels >= 0)
+
+
+def test_load_state_dict_rejects_a_different_grid():
+    state = curriculum().state_dict()
+    with pytest.raises(ValueError, match="curriculum mismatch"):
+        curriculum(num_levels=5).load_state_dict(state)
+    with pytest.raises(ValueError, match="saved 6 envs"):
+        curriculum(num_envs=7).load_state_dict(state)
+
+
+def test_bad_constructor_arguments():
+    with pytest.raises(ValueError, match="max_init_level"):
+        curriculum(num_levels=3, max_init_level=3)
+
+
+def test_traversed_fraction_projects_on_the_start_target_line():
+    tile = make_tile("gap", 0.5, np.random.default_rng(0))  # target at (3.6, 0)
+    tx = tile.target[0]
+    assert traversed_fraction(tile, [0.0, 0.0], [0.5 * tx, 1.0]) == pytest.approx(0.5)
+    np.testing.assert_allclose(
+        traversed_fraction(tile, np.zeros((4, 2)),
+                           [[-1.0, 0.0], [0.25 * tx, -0.3], [tx, 0.0], [tx + 2.0, 0.0]]),
+        [0.0, 0.25, 1.0, 1.0])
+    assert traversed_fraction(tile, [1.0, 0.0], [1.0 + 0.5 * (tx - 1.0), 0.0]) == \
+        pytest.approx(0.5)

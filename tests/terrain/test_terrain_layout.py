@@ -1,0 +1,49 @@
+"""Box helpers and assembly: rotations, box tops, corners as the footprint, grid choice."""
+import numpy as np
+import pytest
+
+from leeps_drake.terrain.heightmap import (GridSpec, box_corners, box_planes,
+                                           rasterize_boxes, rasterize_polytopes)
+from leeps_drake.terrain.layout import (LAYOUT, assemble_tile, obstacle, rot_rpy, rot_y, slab,
+                                        top_height)
+from leeps_drake.terrain.tile import TILE_GRID
+
+
+def test_rot_y_minus_angle_tilts_x_upward():
+    np.testing.assert_allclose(rot_y(-0.3) @ [1, 0, 0], [np.cos(0.3), 0, np.sin(0.3)])
+    np.testing.assert_allclose(rot_rpy(0, 0, np.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(rot_rpy(0, -0.3, 0), rot_y(-0.3))
+    R = rot_rpy(0.2, -0.1, 1.0)
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+
+
+def test_top_height_of_a_tilted_box_is_its_highest_corner():
+    R = rot_y(-0.5)
+    c, s = np.array([1.0, 0.0, 0.2]), np.array([1.0, 0.5, 0.3])
+    assert top_height(c, s, R) == pytest.approx(box_corners(c, s, R)[:, 2].max())
+    assert top_height(*slab(0.0, 1.0, 2.0, top=0.4)) == pytest.approx(0.4)
+
+
+def test_box_corners_footprint_gives_the_same_maps_as_solving_for_vertices():
+    grid = GridSpec.covering(-1.0, 2.0, -1.0, 1.0, 0.05)
+    rng = np.random.default_rng(0)
+    centers = rng.uniform(-0.5, 1.5, (6, 3)) * [1, 0.5, 0.2]
+    sizes = rng.uniform(0.2, 0.8, (6, 3))
+    rots = np.array([rot_rpy(*rng.uniform(-0.4, 0.4, 2), rng.uniform(-3, 3)) for _ in range(6)])
+    fast = rasterize_boxes(centers, sizes, rots, grid)
+    slow = rasterize_polytopes([box_planes(*b) for b in zip(centers, sizes, rots)], grid)
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+
+
+def test_assemble_puts_platforms_around_the_obstacles():
+    bump = obstacle([slab(0.0, 0.5, LAYOUT.width, top=0.1)], 0.5, "bump height [m]", 0.1)
+    tile = assemble_tile("bump", 0.3, [bump], "bump height [m]", 0.1)
+    assert tile.num_boxes == 3 and tile.grid is TILE_GRID
+    x_exit = LAYOUT.run_up + 0.5
+    assert tile.target[0] == pytest.approx(x_exit + LAYOUT.target_past_exit)
+    np.testing.assert_allclose(tile.box_centers[1], [LAYOUT.run_up + 0.25, 0.0, -0.45])
+    long = assemble_tile("bumps", 0.3, [bump] * 12, "bump height [m]", 0.1)
+    assert long.num_boxes == 2 + 12 + 11  # platforms, bumps, spacers
+    assert long.grid.nx > TILE_GRID.nx and long.grid.ny == TILE_GRID.ny
+    assert long.grid.xs[-1] >= long.box_centers[-1, 0] + 0.5 * long.box_sizes[-1, 0]
