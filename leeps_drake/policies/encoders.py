@@ -8,7 +8,6 @@ Default sizes follow extreme-parkour (anchor_facts 8b): scan 132 -> 128 -> 64 ->
 the latent, privileged encoder 29 -> 64 -> 20. The apex encoder has no anchor; it is a smaller copy
 of the scan encoder because the apex grid is much coarser (27 dots).
 """
-from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -38,14 +37,14 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str = "elu
         output_activation: str | None = None) -> nn.Sequential:
     """Linear layers in_dim -> hidden... -> out_dim, `activation` between them.
 
-    `output_activation` (None = linear output) follows the last layer.
+    `output_activation` (None or "identity" = linear output) follows the last layer.
     """
     layers: list[nn.Module] = []
     dims = [in_dim, *hidden]
     for d_in, d_out in zip(dims[:-1], dims[1:]):
         layers += [nn.Linear(d_in, d_out), make_activation(activation)]
     layers.append(nn.Linear(dims[-1], out_dim))
-    if output_activation is not None:
+    if output_activation not in (None, "identity"):
         layers.append(make_activation(output_activation))
     return nn.Sequential(*layers)
 
@@ -62,10 +61,11 @@ def group_size(obs_sizes: Mapping[str, int], group: str, who: str) -> int:
 class EncoderConfig:
     """An observation-group encoder: MLP from one group to a latent."""
 
-    group: str | None = "scan"  # observation group it reads; None disables the encoder
+    enabled: bool = True  # False: the actor reads no such latent
+    group: str = "scan"  # observation group it reads
     hidden: list[int] = field(default_factory=lambda: [128, 64])  # hidden layer widths
     latent: int = 32  # latent size (y_t, h_t or z_t)
-    output_activation: str | None = "tanh"  # on the latent; None = linear
+    output_activation: str = "tanh"  # on the latent; "identity" = linear
 
 
 def scan_encoder_config() -> EncoderConfig:
@@ -89,8 +89,8 @@ class GroupEncoder(nn.Module):
     def __init__(self, obs_sizes: Mapping[str, int], cfg: EncoderConfig, *,
                  activation: str = "elu"):
         super().__init__()
-        if cfg.group is None:
-            raise ValueError("GroupEncoder needs a group; a disabled encoder is not built")
+        if not cfg.enabled:
+            raise ValueError(f"the encoder of group {cfg.group!r} is disabled")
         self.group = cfg.group
         self.latent_size = cfg.latent
         self.net = mlp(group_size(obs_sizes, cfg.group, "encoder"), cfg.hidden, cfg.latent,

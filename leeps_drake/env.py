@@ -1,0 +1,361 @@
+"""The batched LEEPS training environment: N A1s, one reused Drake Simulator each.
+
+`LeepsEnv(config).reset()` -> obs dict; `.step(actions (N, 12))` -> (obs, rewards, dones,
+infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Observation groups
+(layouts in observations.py): proprio, priv, scan, apex, factors, history. The returned arrays
+are reused every step: copy what you keep.
+
+Task (paper Sec. II-B): reach the tile's target point; 8 s episodes; the task reward (eq. 3) acts
+after 6 s. A curriculum over (terrain type, level) promotes an env whose episode traversed > 60%
+of the course and demotes one that failed.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from leeps_drake import observations as obs_mod
+from leeps_drake import rewards as rew
+from leeps_drake.config import SceneConfig
+from leeps_drake.env_instance import EnvInstance
+from leeps_drake.observations import FACTOR_SIZE, PRIV, PRIV_SIZE, PROPRIO, PROPRIO_SIZE
+from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, standing_positions
+from leeps_drake.systems.pd_controller import joint_targets
+from leeps_drake.systems.scan_dots import ScanDotConfig, apex_scan, scan_points, terrain_scan
+from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
+from leeps_drake.terrain.generators import make_tile
+from leeps_drake.terrain.tile import TILE_GRID
+
+
+def default_reward_weights() -> dict[str, float]:
+    return {
+        "task": 10.0, "exploration": 1.0, "stall": -1.0, "termination": -10.0,
+        "feet_contact_forces": -0.01, "slip": -0.1, "swing": -1.0, "check_contact": -0.5,
+        "stumble": -1.0, "collision": -1.0, "feet_edge": -1.0,
+        "action_rate": -0.01, "dof_error": -0.05, "torques": -1e-4,
+        "lin_vel_z": -1.0, "ang_vel_xy": -0.05, "orientation": -1.0,
+    }
+
+
+@dataclass
+class RandomizationConfig:
+    """Per-episode domain randomization and reset noise (anchor_facts.md section 9)."""
+
+    added_mass: list[float] = field(default_factory=lambda: [0.0, 3.0])  # [kg] trunk, EP
+    motor_strength: list[float] = field(default_factory=lambda: [0.8, 1.2])  # [-] per joint
+    friction: list[float] = field(default_factory=lambda: [0.6, 1.5])  # [-] combined, < 2
+    latency_steps: list[int] = field(default_factory=lambda: [0, 1])  # [control steps]
+    xy_noise: float = 0.2  # [m] start position, uniform +-
+    yaw_noise: float = 0.3  # [rad] start heading, uniform +-
+    joint_noise: float = 0.1  # [rad] start joint angles, uniform +-
+
+
+@dataclass
+class TerminationConfig:
+    max_roll: float = 1.0  # [rad]
+    max_pitch: float = 1.0  # [rad]
+    min_base_height: float = 0.12  # [m] base above the ground under it
+    lateral_margin: float = 1.5  # [m] farther than this off the start-target line is off course
+
+
+@dataclass
+class CurriculumConfig:
+    kinds: list[str] = field(default_factory=lambda: ["flat", "rough", "slope", "stairs"])
+    num_levels: int = 10
+    max_init_level: int = 0  # paper: robots start at the easiest level
+    tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
+
+
+@dataclass
+class EnvConfig:
+    """The training environment."""
+
+    num_envs: int = 16
+    seed: int = 0
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    control_dt: float = 0.02  # [s] policy period (50 Hz)
+    episode_length: float = 8.0  # [s] T_episode
+    task_start: float = 6.0  # [s] T_task
+    success_radius: float = 0.5  # [m] episode counts as a success within this of the target
+    history_length: int = 10  # proprio frames for the adaptation/estimation modules
+    terrain_pool_size: int = 160  # boxes per env; the largest tile must fit
+    scan: ScanDotConfig = field(default_factory=ScanDotConfig)
+    rewards: dict[str, float] = field(default_factory=default_reward_weights)
+    reward_params: rew.RewardParams = field(default_factory=rew.RewardParams)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+
+    def validate(self):
+        rew.check_weights(self.rewards)
+        if self.task_start >= self.episode_length:
+            raise ValueError("task_start must be < episode_length")
+        if round(self.control_dt / self.scene.physics.time_step, 6) % 1:
+            raise ValueError("control_dt must be a multiple of scene.physics.time_step")
+
+
+class LeepsEnv:
+    """N envs in this process. Implements training/interface.py's BatchedEnv."""
+
+    num_actions = 12
+
+    def __init__(self, config: EnvConfig, env_ids=None):
+        config.validate()
+        self.cfg = config
+        self.num_envs = n = config.num_envs
+        # Global env ids keep seeds distinct across worker processes.
+        self.env_ids = np.arange(n) if env_ids is None else np.asarray(env_ids)
+        self.rng = np.random.default_rng([config.seed, int(self.env_ids[0])])
+        self.instances = [EnvInstance(config.scene, config.terrain_pool_size) for _ in range(n)]
+        self.curriculum = TerrainCurriculum(
+            config.curriculum.kinds, config.curriculum.num_levels,
+            config.curriculum.max_init_level,
+            np.random.default_rng([config.seed, int(self.env_ids[0]), 1]), num_envs=n)
+        self._scan_pts, self._apex_pts = scan_points(config.scan)
+        H = config.history_length
+        self.obs_sizes = self.observation_sizes(config)
+        f32 = np.float32
+        self.obs = {k: np.zeros((n, s), f32) for k, s in self.obs_sizes.items()}
+        self._history = self.obs["history"].reshape(n, H, PROPRIO_SIZE)
+        g = TILE_GRID
+        self.height_maps = np.zeros((n, g.nx, g.ny), f32)
+        self.ceiling_maps = np.zeros((n, g.nx, g.ny), f32)
+        self.edge_maps = np.zeros((n, g.nx, g.ny), bool)
+        self.tiles = [None] * n
+        self._episodes_on_tile = np.zeros(n, int)
+        self._tile_level = np.full(n, -1)
+        # Per-episode randomization.
+        self.added_mass = np.zeros(n)
+        self.motor_strength = np.ones((n, 12))
+        self.friction = np.ones(n)
+        self.latency = np.zeros(n, int)
+        L = max(config.randomization.latency_steps) + 1
+        self._action_buf = np.zeros((n, L, 12))
+        # Per-step state.
+        self.t = np.zeros(n)
+        self.q_full = np.zeros((n, self.instances[0].plant.num_positions()))
+        self.v_full = np.zeros((n, self.instances[0].plant.num_velocities()))
+        self.goal = np.zeros((n, 3))
+        self.start_xy = np.zeros((n, 2))
+        self.last_action = np.zeros((n, 12))
+        self.foot_force = np.zeros((n, 4, 3))
+        self.body_contact = np.zeros((n, 2), bool)
+        self.foot_pos = np.zeros((n, 4, 3))
+        self.contact_time = np.zeros((n, 4))
+        self.air_time = np.zeros((n, 4))
+        self.episode_sums: dict[str, np.ndarray] = {k: np.zeros(n) for k in config.rewards}
+        self._per_term: dict[str, np.ndarray] = {}
+        self.solver_failures = 0
+        self.timing = {"physics": 0.0, "contacts": 0.0, "obs_rew": 0.0, "reset": 0.0}
+        inst = self.instances[0]
+        self._qi = inst.handles.q_indices(inst.plant)
+        self._vi = inst.handles.v_indices(inst.plant)
+        self._pd = config.scene.pd
+
+    @staticmethod
+    def observation_sizes(config: EnvConfig) -> dict[str, int]:
+        P, Q = (len(p) for p in scan_points(config.scan))
+        return {"proprio": PROPRIO_SIZE, "priv": PRIV_SIZE, "scan": P, "apex": Q,
+                "factors": FACTOR_SIZE, "history": config.history_length * PROPRIO_SIZE}
+
+    # --- BatchedEnv API ----------------------------------------------------------------------
+    def reset(self) -> dict[str, np.ndarray]:
+        self._reset_envs(np.arange(self.num_envs))
+        self._observe(np.ones(self.num_envs, bool))
+        return self.obs
+
+    def step(self, actions: np.ndarray):
+        cfg = self.cfg
+        n = self.num_envs
+        actions = np.asarray(actions, dtype=float).reshape(n, 12)
+        self._action_buf[:, 1:] = self._action_buf[:, :-1]
+        self._action_buf[:, 0] = actions
+        applied = self._action_buf[np.arange(n), self.latency]
+        failed = np.zeros(n, bool)
+        t0 = time.perf_counter()
+        for i, inst in enumerate(self.instances):
+            failed[i] = not inst.step(applied[i], cfg.control_dt)
+            self.q_full[i], self.v_full[i] = np.split(inst.positions_velocities(),
+                                                      [self.q_full.shape[1]])
+        t1 = time.perf_counter()
+        for i, inst in enumerate(self.instances):
+            inst.read_contacts(self.foot_force[i], self.body_contact[i])
+        t2 = time.perf_counter()
+        self.t += cfg.control_dt
+        self.solver_failures += int(failed.sum())
+        done, time_out, rewards = self._evaluate(actions, applied, failed)
+        self.last_action[:] = actions
+        infos = {"time_outs": time_out, "episode": {}, "log": {}}
+        ended = np.flatnonzero(done)
+        t3 = time.perf_counter()
+        if len(ended):
+            infos["episode"] = self._finish_episodes(ended, time_out)
+            self._reset_envs(ended)
+        t4 = time.perf_counter()
+        self._observe(done)
+        t5 = time.perf_counter()
+        tm = self.timing
+        tm["physics"] += t1 - t0
+        tm["contacts"] += t2 - t1
+        tm["obs_rew"] += (t3 - t2) + (t5 - t4)
+        tm["reset"] += t4 - t3
+        return self.obs, rewards.astype(np.float32), done, infos
+
+    # --- internals ---------------------------------------------------------------------------
+    def _base(self):
+        q, v = self.q_full, self.v_full
+        R = obs_mod.quat_to_matrix(q[:, 0:4])
+        return R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
+
+    def _evaluate(self, actions, applied, failed):
+        cfg = self.cfg
+        R, p, omega_w, v_w = self._base()
+        q_j, qd_j = self.q_full[:, self._qi], self.v_full[:, self._vi]
+        foot_b = obs_mod.foot_positions_base(q_j)
+        foot_w = np.einsum("nij,nkj->nki", R, foot_b) + p[:, None, :]
+        foot_vel = (foot_w - self.foot_pos) / cfg.control_dt
+        self.foot_pos[:] = foot_w
+        contact = np.linalg.norm(self.foot_force, axis=2) > 1.0
+        touchdown = contact & (self.contact_time == 0.0)
+        air_at_td = np.where(touchdown, self.air_time, 0.0)
+        self.contact_time = np.where(contact, self.contact_time + cfg.control_dt, 0.0)
+        self.air_time = np.where(contact, 0.0, self.air_time + cfg.control_dt)
+        g = TILE_GRID
+        fi = np.clip(np.rint((foot_w[..., 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
+        fj = np.clip(np.rint((foot_w[..., 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
+        env_idx = np.arange(self.num_envs)[:, None]
+        on_edge = self.edge_maps[env_idx, fi, fj]
+        bi = np.clip(np.rint((p[:, 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
+        bj = np.clip(np.rint((p[:, 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
+        ground = self.height_maps[np.arange(self.num_envs), bi, bj]
+        roll, pitch = obs_mod.roll_pitch_of(R)
+        tc = cfg.termination
+        line = self.goal[:, :2] - self.start_xy
+        rel = p[:, :2] - self.start_xy
+        lateral = np.abs(line[:, 0] * rel[:, 1] - line[:, 1] * rel[:, 0]) / np.maximum(
+            np.linalg.norm(line, axis=1), 1e-6)
+        bad_state = ~np.all(np.isfinite(self.q_full), axis=1)
+        terminated = (failed | bad_state | self.body_contact[:, 0] | (np.abs(roll) > tc.max_roll)
+                      | (np.abs(pitch) > tc.max_pitch) | (p[:, 2] - ground < tc.min_base_height)
+                      | (lateral > tc.lateral_margin))
+        time_out = (self.t >= cfg.episode_length - 1e-9) & ~terminated
+        q_star = joint_targets(applied, self._pd)
+        torque = np.clip(self._pd.kp * self.motor_strength * (q_star - q_j)
+                         - self._pd.kd * self.motor_strength * qd_j, -EFFORT_LIMIT, EFFORT_LIMIT)
+        d_goal = np.linalg.norm(self.goal[:, :2] - p[:, :2], axis=1)
+        s = rew.StepData(
+            t=self.t, episode_length=cfg.episode_length, task_start=cfg.task_start, base_pos=p,
+            base_vel=v_w, base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
+            gravity_b=-R[:, 2, :], goal=self.goal, goal_dist=d_goal, q=q_j, qd=qd_j,
+            q_default=DEFAULT_Q, action=actions, last_action=self.last_action, torque=torque,
+            foot_force=self.foot_force, foot_contact=contact, foot_vel=foot_vel,
+            foot_on_edge=on_edge, contact_time=self.contact_time,
+            air_time_at_touchdown=air_at_td, touchdown=touchdown,
+            body_contact=self.body_contact[:, 1], terminated=terminated,
+            params=cfg.reward_params)
+        self._per_term.clear()
+        total = rew.compute_rewards(cfg.rewards, s, cfg.control_dt, self._per_term)
+        for k, r in self._per_term.items():
+            self.episode_sums[k] += r
+        bad = ~np.isfinite(total)
+        total[bad] = 0.0
+        self._ground = ground
+        self._contact = contact
+        return terminated | time_out, time_out, total
+
+    def _finish_episodes(self, ended, time_out) -> dict[str, float]:
+        p = self.q_full[ended, 4:7]
+        d = np.linalg.norm(self.goal[ended, :2] - p[:, :2], axis=1)
+        success = d < self.cfg.success_radius
+        frac = np.array([traversed_fraction(self.tiles[i], self.start_xy[i], p[k, :2])
+                         for k, i in enumerate(ended)])
+        failed = ~time_out[ended]
+        kinds = [self.curriculum.kind_of(i) for i in ended]
+        self.curriculum.update(ended, frac, failed)
+        info = {f"rew_{k}": float(np.mean(v[ended])) for k, v in self.episode_sums.items()}
+        info["success"] = float(np.mean(success))
+        info["traversed"] = float(np.mean(frac))
+        info["length_s"] = float(np.mean(self.t[ended]))
+        for kind in set(kinds):
+            m = np.array([k == kind for k in kinds])
+            info[f"success/{kind}"] = float(np.mean(success[m]))
+        for v in self.episode_sums.values():
+            v[ended] = 0.0
+        return info
+
+    def _reset_envs(self, ids) -> None:
+        cfg, rc, rng = self.cfg, self.cfg.randomization, self.rng
+        for i in ids:
+            inst = self.instances[i]
+            kind, difficulty = self.curriculum.assignment(i)
+            level = self.curriculum.levels[i]
+            refresh = (self.tiles[i] is None or self.tiles[i].kind != kind
+                       or self._tile_level[i] != level
+                       or self._episodes_on_tile[i] >= cfg.curriculum.tile_refresh_episodes)
+            if refresh:
+                tile = make_tile(kind, difficulty, rng)
+                inst.set_tile(tile)
+                self.tiles[i] = tile
+                self._tile_level[i] = level
+                self._episodes_on_tile[i] = 0
+                self.height_maps[i] = tile.height
+                self.ceiling_maps[i] = np.minimum(tile.ceiling, 1e3)
+                self.edge_maps[i] = obs_mod.edge_mask(tile.height)
+            self._episodes_on_tile[i] += 1
+            tile = self.tiles[i]
+            self.added_mass[i] = rng.uniform(*rc.added_mass)
+            self.motor_strength[i] = rng.uniform(*rc.motor_strength, size=12)
+            self.friction[i] = rng.uniform(*rc.friction)
+            self.latency[i] = rng.integers(rc.latency_steps[0], rc.latency_steps[1] + 1)
+            inst.set_dynamics(added_mass=self.added_mass[i], motor_strength=self.motor_strength[i],
+                              friction=self.friction[i])
+            x, y, z, yaw = tile.start_xyz_yaw
+            x += rng.uniform(-rc.xy_noise, rc.xy_noise)
+            y += rng.uniform(-rc.xy_noise, rc.xy_noise)
+            yaw += rng.uniform(-rc.yaw_noise, rc.yaw_noise)
+            qj = DEFAULT_Q + rng.uniform(-rc.joint_noise, rc.joint_noise, size=12)
+            q = standing_positions(inst.plant, inst.handles, [x, y, z + cfg.scene.spawn_height],
+                                   yaw, qj)
+            inst.set_state(q, np.zeros(inst.plant.num_velocities()))
+            self.q_full[i] = q
+            self.v_full[i] = 0.0
+            self.goal[i] = tile.target
+            self.start_xy[i] = (x, y)
+            self.t[i] = 0.0
+            self.last_action[i] = 0.0
+            self._action_buf[i] = 0.0
+            self.contact_time[i] = 0.0
+            self.air_time[i] = 0.0
+            self.foot_force[i] = 0.0
+        R, p, _, _ = self._base()
+        fb = obs_mod.foot_positions_base(self.q_full[ids][:, self._qi])
+        self.foot_pos[ids] = np.einsum("nij,nkj->nki", R[ids], fb) + p[ids, None, :]
+
+    def _observe(self, reset_mask) -> None:
+        cfg = self.cfg
+        R, p, omega_w, v_w = self._base()
+        yaw = obs_mod.yaw_of(R)
+        q_j, qd_j = self.q_full[:, self._qi], self.v_full[:, self._vi]
+        goal_dir, dist = obs_mod.goal_in_yaw_frame(p[:, :2], yaw, self.goal[:, :2])
+        time_left = 1.0 - self.t / cfg.episode_length
+        obs = self.obs
+        obs_mod.write_proprio(obs["proprio"], R, omega_w, q_j, qd_j, self.last_action, goal_dir,
+                              dist, time_left)
+        g = TILE_GRID
+        bi = np.clip(np.rint((p[:, 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
+        bj = np.clip(np.rint((p[:, 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
+        ground = self.height_maps[np.arange(self.num_envs), bi, bj]
+        contact = np.linalg.norm(self.foot_force, axis=2) > 1.0
+        obs_mod.write_priv(obs["priv"], R, v_w, contact, p[:, 2] - ground, self.goal[:, 2] - p[:, 2])
+        sc = cfg.scan
+        terrain_scan(self.height_maps, g, p, yaw, self._scan_pts, offset=sc.terrain_offset,
+                     clip=(sc.terrain_min, sc.terrain_max), out=obs["scan"])
+        apex_scan(self.ceiling_maps, g, p, yaw, self._apex_pts, clip=(sc.apex_min, sc.apex_max),
+                  out=obs["apex"])
+        obs_mod.write_factors(obs["factors"], self.added_mass, self.motor_strength, self.friction,
+                              self.latency)
+        obs_mod.push_history(self._history, obs["proprio"])
+        if np.any(reset_mask):
+            # A fresh episode's history is its first frame repeated (EP).
+            self._history[reset_mask] = obs["proprio"][reset_mask][:, None, :]

@@ -1,0 +1,112 @@
+"""Recurrent depth backbone of the student: (depth image I_t, proprio x_t) -> [y_hat_t, h_hat_t].
+
+The design is EP's (anchor_facts 8b): a small CNN on the depth frame, an MLP fusing the image
+latent with proprioception, a GRU, and a linear tanh head. The output replaces the teacher's scan
+and apex latents, so the head's size is the teacher's y_t + h_t size. EP's sizes (channels 32/64,
+stride 1, GRU 512) are reachable from the config; the defaults are smaller for CPU training
+(strided first convolution, GRU 128).
+
+The depth group is a flat float32 array (N, image_height * image_width), row-major, as the env
+delivers it; the backbone reshapes it.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+from leeps_drake.policies.encoders import group_size, make_activation, mlp
+
+
+@dataclass
+class DepthBackboneConfig:
+    """Depth CNN + GRU sizes."""
+
+    depth_group: str = "depth"  # (N, image_height * image_width) depth image, row-major
+    proprio_group: str = "proprio"  # x_t, fused with the image latent
+    image_height: int = 58  # [pixels] (EP: 58 x 87 after cropping)
+    image_width: int = 87  # [pixels]
+    conv_channels: list[int] = field(default_factory=lambda: [16, 32])  # EP: [32, 64]
+    conv_kernels: list[int] = field(default_factory=lambda: [5, 3])  # [pixels], EP
+    conv_strides: list[int] = field(default_factory=lambda: [2, 1])  # EP: [1, 1]
+    pool_after_first: int = 2  # max-pool size after the first convolution (EP: 2; 1 = none)
+    image_hidden: list[int] = field(default_factory=lambda: [128])  # flatten -> these (EP)
+    image_latent: int = 32  # CNN output size (EP)
+    fuse_hidden: list[int] = field(default_factory=lambda: [128])  # [image, proprio] MLP (EP)
+    fuse_latent: int = 32  # GRU input size (EP)
+    gru_hidden: int = 128  # GRU state size (EP: 512)
+    activation: str = "elu"
+
+
+def mask_hidden(hidden: torch.Tensor, dones: torch.Tensor) -> torch.Tensor:
+    """Zero the GRU state (layers, N, H) of envs whose episode just ended (dones (N,) bool)."""
+    return hidden * (~dones.bool()).to(hidden.dtype).view(1, -1, 1)
+
+
+class DepthBackbone(nn.Module):
+    """Per step: obs[depth], obs[proprio], hidden (1, N, gru_hidden) -> latent (N, out), hidden."""
+
+    def __init__(self, obs_sizes: Mapping[str, int], output_size: int, cfg: DepthBackboneConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.output_size = output_size
+        pixels = group_size(obs_sizes, cfg.depth_group, "depth backbone")
+        if pixels != cfg.image_height * cfg.image_width:
+            raise ValueError(f"group {cfg.depth_group!r} has {pixels} values, but the depth "
+                             f"backbone expects {cfg.image_height} x {cfg.image_width} pixels")
+        proprio_size = group_size(obs_sizes, cfg.proprio_group, "depth backbone")
+        if not len(cfg.conv_channels) == len(cfg.conv_kernels) == len(cfg.conv_strides):
+            raise ValueError("conv_channels, conv_kernels and conv_strides differ in length")
+
+        layers: list[nn.Module] = []
+        in_ch = 1
+        for i, (out_ch, k, s) in enumerate(zip(cfg.conv_channels, cfg.conv_kernels,
+                                               cfg.conv_strides)):
+            layers.append(nn.Conv2d(in_ch, out_ch, k, stride=s))
+            if i == 0 and cfg.pool_after_first > 1:
+                layers.append(nn.MaxPool2d(cfg.pool_after_first))
+            layers.append(make_activation(cfg.activation))
+            in_ch = out_ch
+        layers.append(nn.Flatten())
+        conv = nn.Sequential(*layers)
+        with torch.no_grad():
+            flat = conv(torch.zeros(1, 1, cfg.image_height, cfg.image_width)).shape[1]
+        self.cnn = nn.Sequential(conv, mlp(flat, cfg.image_hidden, cfg.image_latent,
+                                           cfg.activation, cfg.activation))
+        self.fuse = mlp(cfg.image_latent + proprio_size, cfg.fuse_hidden, cfg.fuse_latent,
+                        cfg.activation)
+        self.gru = nn.GRU(cfg.fuse_latent, cfg.gru_hidden, num_layers=1)
+        self.head = nn.Sequential(nn.Linear(cfg.gru_hidden, output_size), nn.Tanh())
+
+    def initial_hidden(self, num_envs: int) -> torch.Tensor:
+        return torch.zeros(1, num_envs, self.cfg.gru_hidden)
+
+    def _fused(self, depth: torch.Tensor, proprio: torch.Tensor) -> torch.Tensor:
+        """Non-recurrent part on a batch (B, pixels), (B, proprio) -> (B, fuse_latent)."""
+        images = depth.reshape(-1, 1, self.cfg.image_height, self.cfg.image_width)
+        return self.fuse(torch.cat([self.cnn(images), proprio], dim=-1))
+
+    def forward(self, obs: Mapping[str, torch.Tensor], hidden: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        x = self._fused(obs[self.cfg.depth_group], obs[self.cfg.proprio_group])
+        out, hidden = self.gru(x.unsqueeze(0), hidden)
+        return self.head(out.squeeze(0)), hidden
+
+    def forward_sequence(self, obs_seq: Mapping[str, torch.Tensor], hidden: torch.Tensor,
+                         dones: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """A window (T, N, ...) -> latents (T, N, out), final hidden, for BPTT.
+
+        dones[t] (T, N) marks an episode that ended at step t: the state is zeroed before t + 1.
+        The CNN runs on all T * N frames at once; only the GRU steps through time.
+        """
+        depth, proprio = obs_seq[self.cfg.depth_group], obs_seq[self.cfg.proprio_group]
+        steps, n = depth.shape[:2]
+        x = self._fused(depth.reshape(steps * n, -1), proprio.reshape(steps * n, -1))
+        x = x.reshape(steps, n, -1)
+        outputs = []
+        for t in range(steps):
+            out, hidden = self.gru(x[t:t + 1], hidden)
+            outputs.append(out[0])
+            hidden = mask_hidden(hidden, dones[t])
+        return self.head(torch.stack(outputs)), hidden

@@ -1,0 +1,204 @@
+"""Reward terms: small registered functions, batched over envs on axis 0.
+
+Each term returns a per-env rate (per second) that is multiplied by its YAML weight and by the
+control period, as legged_gym does; terms registered with `per_step=True` (termination) are
+weighted but not multiplied by the period. A weight of 0 turns a term off; an unknown name is an
+error that lists the known ones. Groups follow the paper (Sec. II-B): task, exploration, gait
+shaping, parkour, normalization.
+"""
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+REWARDS: dict[str, Callable] = {}
+PER_STEP: set[str] = set()
+
+
+def reward(name: str, per_step: bool = False):
+    def register(fn):
+        REWARDS[name] = fn
+        if per_step:
+            PER_STEP.add(name)
+        return fn
+    return register
+
+
+@dataclass
+class StepData:
+    """What the reward terms read; the env updates these arrays in place every step."""
+
+    t: np.ndarray  # (N,) time since the episode started [s]
+    episode_length: float  # [s] T_episode
+    task_start: float  # [s] T_task
+    base_pos: np.ndarray  # (N, 3) [m] world
+    base_vel: np.ndarray  # (N, 3) [m/s] world
+    base_omega_b: np.ndarray  # (N, 3) [rad/s] base frame
+    gravity_b: np.ndarray  # (N, 3) gravity direction in the base frame
+    goal: np.ndarray  # (N, 3) [m] world target point
+    goal_dist: np.ndarray  # (N,) horizontal distance to the goal [m]
+    q: np.ndarray  # (N, 12) joint angles, policy order
+    qd: np.ndarray  # (N, 12) joint rates, policy order
+    q_default: np.ndarray  # (12,)
+    action: np.ndarray  # (N, 12) this step's action
+    last_action: np.ndarray  # (N, 12) previous step's action
+    torque: np.ndarray  # (N, 12) [N*m] PD torque estimate at the end of the step
+    foot_force: np.ndarray  # (N, 4, 3) [N] world
+    foot_contact: np.ndarray  # (N, 4) bool
+    foot_vel: np.ndarray  # (N, 4, 3) [m/s] world (finite difference over the step)
+    foot_on_edge: np.ndarray  # (N, 4) bool: foot over an edge cell of the height map
+    contact_time: np.ndarray  # (N, 4) [s] time in the current stance
+    air_time_at_touchdown: np.ndarray  # (N, 4) [s] swing duration if touching down now, else 0
+    touchdown: np.ndarray  # (N, 4) bool: first contact this step
+    body_contact: np.ndarray  # (N,) bool: thigh or calf touches the terrain
+    terminated: np.ndarray  # (N,) bool: ended by failure (not by time-out)
+    params: "RewardParams"
+
+
+@dataclass
+class RewardParams:
+    """Thresholds of the reward terms."""
+
+    stall_speed: float = 0.1  # [m/s] slower than this while far from the goal is a stall
+    near_goal: float = 0.5  # [m] exploration and stall terms stop inside this radius
+    max_contact_force: float = 100.0  # [N] per foot before the contact-force penalty
+    max_stance: float = 0.5  # [s] longer stance (far from the goal) is penalized
+    min_swing: float = 0.15  # [s] shorter swing at touchdown is penalized
+
+
+def _far(s: StepData) -> np.ndarray:
+    return s.goal_dist > s.params.near_goal
+
+
+# --- task and exploration ---------------------------------------------------------------
+@reward("task")
+def task(s: StepData):
+    """Eq. 3: 1/(T - T_task) * 1/(1 + ||x_b - x_b*||) for t > T_task, else 0."""
+    d = np.linalg.norm(s.base_pos[:, :2] - s.goal[:, :2], axis=1)
+    return (s.t > s.task_start) / (s.episode_length - s.task_start) / (1.0 + d)
+
+
+@reward("exploration")
+def exploration(s: StepData):
+    """Cosine between base velocity and goal direction (any speed); 1 once near the goal."""
+    d = s.goal[:, :2] - s.base_pos[:, :2]
+    v = s.base_vel[:, :2]
+    cos = np.sum(v * d, axis=1) / (np.linalg.norm(v, axis=1) * np.linalg.norm(d, axis=1) + 1e-3)
+    return np.where(_far(s), cos, 1.0)
+
+
+@reward("stall")
+def stall(s: StepData):
+    """1 while slower than stall_speed and farther than near_goal from the goal."""
+    return (np.linalg.norm(s.base_vel[:, :2], axis=1) < s.params.stall_speed) & _far(s)
+
+
+@reward("termination", per_step=True)
+def termination(s: StepData):
+    """1 on a failure termination (not a time-out)."""
+    return s.terminated.astype(float)
+
+
+# --- gait shaping -------------------------------------------------------------------------
+@reward("feet_contact_forces")
+def feet_contact_forces(s: StepData):
+    """sum_feet max(||F|| - F_max, 0) [N]."""
+    f = np.linalg.norm(s.foot_force, axis=2)
+    return np.sum(np.maximum(f - s.params.max_contact_force, 0.0), axis=1)
+
+
+@reward("slip")
+def slip(s: StepData):
+    """sum_feet contact * ||v_foot,xy||^2: stance feet should not slide."""
+    return np.sum(s.foot_contact * np.sum(s.foot_vel[..., :2] ** 2, axis=2), axis=1)
+
+
+@reward("swing")
+def swing(s: StepData):
+    """sum_feet at touchdown max(min_swing - t_air, 0): too-short swings."""
+    short = np.maximum(s.params.min_swing - s.air_time_at_touchdown, 0.0)
+    return np.sum(s.touchdown * short, axis=1)
+
+
+@reward("check_contact")
+def check_contact(s: StepData):
+    """sum_feet max(t_stance - max_stance, 0) while far from the goal: too-long stances."""
+    return np.sum(np.maximum(s.contact_time - s.params.max_stance, 0.0), axis=1) * _far(s)
+
+
+@reward("stumble")
+def stumble(s: StepData):
+    """1 if any foot has a horizontal force > 4x its vertical force (hits a vertical face)."""
+    fxy = np.linalg.norm(s.foot_force[..., :2], axis=2)
+    return np.any(fxy > 4.0 * np.abs(s.foot_force[..., 2]), axis=1).astype(float)
+
+
+@reward("collision")
+def collision(s: StepData):
+    """1 while a thigh or calf touches the terrain."""
+    return s.body_contact.astype(float)
+
+
+# --- parkour ---------------------------------------------------------------------------
+@reward("feet_edge")
+def feet_edge(s: StepData):
+    """Number of feet in contact on an edge cell (height step > threshold along x or y)."""
+    return np.sum(s.foot_contact & s.foot_on_edge, axis=1).astype(float)
+
+
+# --- normalization -------------------------------------------------------------------------
+@reward("action_rate")
+def action_rate(s: StepData):
+    """||a_t - a_{t-1}||^2."""
+    return np.sum((s.action - s.last_action) ** 2, axis=1)
+
+
+@reward("dof_error")
+def dof_error(s: StepData):
+    """||q - q_default||^2: stay near the default configuration."""
+    return np.sum((s.q - s.q_default) ** 2, axis=1)
+
+
+@reward("torques")
+def torques(s: StepData):
+    """||tau||^2 [N^2 m^2]: energy use."""
+    return np.sum(s.torque ** 2, axis=1)
+
+
+@reward("lin_vel_z")
+def lin_vel_z(s: StepData):
+    """v_z^2: vertical base bouncing."""
+    return s.base_vel[:, 2] ** 2
+
+
+@reward("ang_vel_xy")
+def ang_vel_xy(s: StepData):
+    """||omega_xy||^2 in the base frame: roll and pitch rates."""
+    return np.sum(s.base_omega_b[:, :2] ** 2, axis=1)
+
+
+@reward("orientation")
+def orientation(s: StepData):
+    """||g_xy||^2: base tilt."""
+    return np.sum(s.gravity_b[:, :2] ** 2, axis=1)
+
+
+def check_weights(weights: dict[str, float]) -> None:
+    unknown = sorted(set(weights) - set(REWARDS))
+    if unknown:
+        raise ValueError(f"unknown reward term(s) {', '.join(unknown)}; known: "
+                         f"{', '.join(sorted(REWARDS))}")
+
+
+def compute_rewards(weights: dict[str, float], s: StepData, dt: float,
+                    per_term: dict[str, np.ndarray]) -> np.ndarray:
+    """Total reward (N,); per_term[name] (N,) receives each weighted term (non-zero weights)."""
+    total = np.zeros(len(s.t))
+    for name, w in weights.items():
+        if w == 0.0:
+            continue
+        r = np.asarray(REWARDS[name](s), dtype=float) * (w if name in PER_STEP else w * dt)
+        per_term[name] = r
+        total += r
+    return total

@@ -1,0 +1,185 @@
+"""Rollout workers: the batched env in this process, or split over worker processes.
+
+`make_vec_env(config, num_workers)` returns an object with the BatchedEnv interface
+(training/interface.py). With num_workers > 1 each worker process builds its own LeepsEnv from
+the (picklable) config, since Drake Diagrams cannot be pickled, and the main process steps all
+workers in lockstep: actions, observations, rewards and dones travel through shared memory,
+only a one-byte command and the per-episode info dicts through a pipe. A Ray or cluster backend
+implements the same five methods (reset, step, curriculum_state, load_curriculum_state, close).
+"""
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing as mp
+from multiprocessing import shared_memory
+
+import numpy as np
+
+from leeps_drake.env import EnvConfig, LeepsEnv
+
+
+def split_envs(num_envs: int, num_workers: int) -> list[np.ndarray]:
+    return [a for a in np.array_split(np.arange(num_envs), num_workers) if len(a)]
+
+
+def make_vec_env(config: EnvConfig, num_workers: int = 1):
+    if num_workers <= 1:
+        return SerialVecEnv(config)
+    return ProcessVecEnv(config, num_workers)
+
+
+class SerialVecEnv(LeepsEnv):
+    """All envs in this process."""
+
+    def curriculum_state(self) -> list[dict]:
+        return [self.curriculum.state_dict()]
+
+    def load_curriculum_state(self, states: list[dict]) -> None:
+        self.curriculum.load_state_dict(states[0])
+
+    def timing_totals(self) -> dict[str, float]:
+        return dict(self.timing)
+
+    def close(self) -> None:
+        pass
+
+
+class _Shared:
+    """Named numpy arrays in one SharedMemory block."""
+
+    def __init__(self, specs: dict[str, tuple[tuple, np.dtype]], name: str | None = None):
+        sizes = {k: int(np.prod(s)) * np.dtype(d).itemsize for k, (s, d) in specs.items()}
+        total = sum(sizes.values())
+        self.shm = (shared_memory.SharedMemory(create=True, size=max(total, 1)) if name is None
+                    else shared_memory.SharedMemory(name=name))
+        self.arrays, off = {}, 0
+        for k, (shape, dtype) in specs.items():
+            self.arrays[k] = np.ndarray(shape, dtype=dtype, buffer=self.shm.buf, offset=off)
+            off += sizes[k]
+
+
+def _buffer_specs(n: int, obs_sizes: dict[str, int]) -> dict:
+    specs = {f"obs/{k}": ((n, s), np.float32) for k, s in obs_sizes.items()}
+    specs.update({"actions": ((n, 12), np.float64), "rewards": ((n,), np.float32),
+                  "dones": ((n,), np.bool_), "time_outs": ((n,), np.bool_)})
+    return specs
+
+
+def _worker(conn, config: EnvConfig, env_ids, shm_name: str, obs_sizes, lo: int, hi: int):
+    env = LeepsEnv(config, env_ids=env_ids)
+    shared = _Shared(_buffer_specs(obs_sizes["__n__"], {k: v for k, v in obs_sizes.items()
+                                                          if k != "__n__"}), name=shm_name)
+    a = shared.arrays
+
+    def publish(obs):
+        for k, v in obs.items():
+            a[f"obs/{k}"][lo:hi] = v
+
+    try:
+        while True:
+            cmd, payload = conn.recv()
+            if cmd == "step":
+                obs, rew, done, info = env.step(a["actions"][lo:hi])
+                publish(obs)
+                a["rewards"][lo:hi] = rew
+                a["dones"][lo:hi] = done
+                a["time_outs"][lo:hi] = info["time_outs"]
+                conn.send((info["episode"], int(np.sum(done))))
+            elif cmd == "reset":
+                publish(env.reset())
+                conn.send(None)
+            elif cmd == "curriculum":
+                conn.send(env.curriculum.state_dict())
+            elif cmd == "load_curriculum":
+                env.curriculum.load_state_dict(payload)
+                conn.send(None)
+            elif cmd == "timing":
+                conn.send(dict(env.timing, solver_failures=env.solver_failures))
+            elif cmd == "close":
+                break
+    finally:
+        del a, shared
+        conn.close()
+
+
+class ProcessVecEnv:
+    """num_workers processes, each stepping its share of the envs; lockstep over shared memory."""
+
+    num_actions = 12
+
+    def __init__(self, config: EnvConfig, num_workers: int):
+        self.num_envs = config.num_envs
+        self.parts = split_envs(config.num_envs, num_workers)
+        probe = dataclasses.replace(config, num_envs=1)
+        self.obs_sizes = LeepsEnv.observation_sizes(probe)
+        self._shared = _Shared(_buffer_specs(self.num_envs, self.obs_sizes))
+        a = self._shared.arrays
+        self.obs = {k: a[f"obs/{k}"] for k in self.obs_sizes}
+        ctx = mp.get_context("spawn")  # fork after torch/Drake initialization is unsafe
+        self._conns, self._procs = [], []
+        sizes = dict(self.obs_sizes, __n__=self.num_envs)
+        for ids in self.parts:
+            parent, child = ctx.Pipe()
+            cfg = dataclasses.replace(config, num_envs=len(ids))
+            p = ctx.Process(target=_worker, args=(child, cfg, ids, self._shared.shm.name, sizes,
+                                                  int(ids[0]), int(ids[-1]) + 1), daemon=True)
+            p.start()
+            self._conns.append(parent)
+            self._procs.append(p)
+
+    def reset(self):
+        self._broadcast("reset")
+        return self.obs
+
+    def step(self, actions):
+        a = self._shared.arrays
+        a["actions"][:] = actions
+        replies = self._broadcast("step")
+        episode: dict[str, float] = {}
+        counts: dict[str, float] = {}
+        for info, k in replies:
+            for name, v in info.items():
+                episode[name] = episode.get(name, 0.0) + v * k
+                counts[name] = counts.get(name, 0.0) + k
+        episode = {name: v / counts[name] for name, v in episode.items() if counts[name] > 0}
+        infos = {"time_outs": a["time_outs"].copy(), "episode": episode, "log": {}}
+        return self.obs, a["rewards"].copy(), a["dones"].copy(), infos
+
+    def curriculum_state(self) -> list[dict]:
+        return self._broadcast("curriculum")
+
+    def load_curriculum_state(self, states: list[dict]) -> None:
+        if len(states) != len(self._conns):
+            raise ValueError(f"checkpoint holds {len(states)} curriculum parts; this run has "
+                             f"{len(self._conns)} workers (resume with the same --workers)")
+        for c, s in zip(self._conns, states):
+            c.send(("load_curriculum", s))
+        for c in self._conns:
+            c.recv()
+
+    def timing_totals(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for t in self._broadcast("timing"):
+            for k, v in t.items():
+                out[k] = out.get(k, 0.0) + v
+        return out
+
+    def _broadcast(self, cmd, payload=None):
+        for c in self._conns:
+            c.send((cmd, payload))
+        return [c.recv() for c in self._conns]
+
+    def close(self) -> None:
+        for c in self._conns:
+            try:
+                c.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=5)
+        self._shared.shm.close()
+        self._shared.shm.unlink()
+
+    def __del__(self):
+        if getattr(self, "_procs", None) and any(p.is_alive() for p in self._procs):
+            self.close()

@@ -1,0 +1,126 @@
+"""Shapes of every network for the LEEPS group sizes, and the student's recurrence semantics."""
+import pytest
+import torch
+
+from leeps_drake.policies.actor_critic import PolicyConfig, TeacherActorCritic
+from leeps_drake.policies.adaptation import AdaptationConfig, AdaptationModule
+from leeps_drake.policies.depth_backbone import DepthBackbone, DepthBackboneConfig
+from leeps_drake.policies.encoders import EncoderConfig
+from leeps_drake.policies.estimator import Estimator, EstimatorConfig
+from leeps_drake.policies.student import StudentPolicy
+
+# Placeholder LEEPS sizes; the real ones come from the env's obs_sizes.
+HISTORY = 10
+DEPTH_HW = (58, 87)
+SIZES = {"proprio": 51, "priv": 9, "scan": 208, "apex": 27, "factors": 16,
+         "history": HISTORY * 51, "depth": DEPTH_HW[0] * DEPTH_HW[1]}
+N, A = 3, 12
+
+
+def random_obs(sizes, *lead):
+    g = torch.Generator().manual_seed(0)
+    return {k: torch.randn(*lead, n, generator=g) for k, n in sizes.items()}
+
+
+@pytest.fixture(scope="module")
+def modules():
+    torch.manual_seed(0)
+    ac = TeacherActorCritic(SIZES, A, PolicyConfig())
+    est = Estimator(SIZES, EstimatorConfig())
+    adapt = AdaptationModule(SIZES, ac.factor_encoder.latent_size, AdaptationConfig())
+    depth_cfg = DepthBackboneConfig(image_height=DEPTH_HW[0], image_width=DEPTH_HW[1])
+    student = StudentPolicy(ac, SIZES, depth_cfg, adaptation=adapt, estimator=est)
+    return ac, est, adapt, student
+
+
+def test_teacher_shapes(modules):
+    ac, _, _, _ = modules
+    obs = random_obs(SIZES, N)
+    assert ac.latent_sizes() == {"y": 32, "h": 16, "z": 20}
+    assert ac.actor_input_size == 51 + 9 + 32 + 16 + 20
+    actions, log_prob, mean, std = ac.act(obs)
+    assert actions.shape == mean.shape == std.shape == (N, A)
+    assert log_prob.shape == (N,)
+    assert torch.allclose(std, torch.ones(N, A))  # init_noise_std = 1
+    assert ac.act_inference(obs).shape == (N, A)
+    assert ac.value(obs).shape == (N,)
+    ev = ac.evaluate(obs, actions)
+    assert ev.log_prob.shape == ev.entropy.shape == ev.value.shape == (N,)
+    assert torch.allclose(ev.log_prob, log_prob)
+    assert ac.encode_factors(obs).shape == (N, 20)
+    assert ac.encode_perception(obs).shape == (N, 48)
+
+
+def test_overrides_replace_the_true_inputs(modules):
+    ac, _, _, _ = modules
+    obs = random_obs(SIZES, N)
+    priv, z = torch.zeros(N, 9), torch.zeros(N, 20)
+    obs_zero_priv = dict(obs, priv=priv)
+    assert torch.equal(ac.actor_input(obs, priv=priv), ac.actor_input(obs_zero_priv))
+    x = ac.actor_input(obs, z=z)
+    assert torch.equal(x[:, -20:], z)
+
+
+def test_estimator_and_adaptation_shapes(modules):
+    ac, est, adapt, _ = modules
+    obs = random_obs(SIZES, N)
+    assert est(obs).shape == (N, 9)
+    assert est.loss(obs).ndim == 0
+    assert adapt(obs).shape == (N, 20)
+    mlp_kind = AdaptationModule(SIZES, 20, AdaptationConfig(kind="mlp"))
+    assert mlp_kind(obs).shape == (N, 20)
+
+
+def test_depth_backbone_and_student_shapes(modules):
+    _, _, _, student = modules
+    obs = random_obs(SIZES, N)
+    hidden = student.initial_hidden(N)
+    assert hidden.shape == (1, N, 128)
+    latent, hidden2 = student.depth_backbone(obs, hidden)
+    assert latent.shape == (N, 48) and hidden2.shape == (1, N, 128)
+    actions, hidden3 = student(obs, hidden)
+    assert actions.shape == (N, A) and hidden3.shape == (1, N, 128)
+    assert student.input_groups == ["depth", "history", "proprio"]
+    T = 4
+    seq = random_obs({g: SIZES[g] for g in student.input_groups}, T, N)
+    acts, h_end = student.forward_sequence(seq, hidden, torch.zeros(T, N, dtype=torch.bool))
+    assert acts.shape == (T, N, A) and h_end.shape == (1, N, 128)
+
+
+def test_student_sequence_equals_stepping_with_resets(modules):
+    """forward_sequence == step by step, zeroing the GRU state after a done."""
+    _, _, _, student = modules
+    T = 3
+    seq = random_obs({g: SIZES[g] for g in student.input_groups}, T, N)
+    dones = torch.zeros(T, N, dtype=torch.bool)
+    dones[0, 1] = True  # env 1's episode ends at step 0
+    hidden0 = torch.randn(1, N, 128)
+    with torch.no_grad():
+        acts, _ = student.forward_sequence(seq, hidden0, dones)
+        h = hidden0
+        for t in range(T):
+            a, h = student({g: x[t] for g, x in seq.items()}, h)
+            torch.testing.assert_close(acts[t], a, rtol=1e-5, atol=1e-5)
+            h = h * (~dones[t]).float().view(1, -1, 1)
+
+
+def test_student_actor_starts_as_teacher_copy(modules):
+    ac, _, _, student = modules
+    for p_t, p_s in zip(ac.actor.parameters(), student.actor.parameters()):
+        assert torch.equal(p_t, p_s) and p_t.data_ptr() != p_s.data_ptr()
+
+
+def test_missing_group_error_names_known_groups():
+    sizes = {"proprio": 4, "priv": 2}
+    with pytest.raises(ValueError, match=r"'scan'.*\['priv', 'proprio'\]"):
+        TeacherActorCritic(sizes, 2, PolicyConfig())
+    off = EncoderConfig(enabled=False)
+    ac = TeacherActorCritic(sizes, 2, PolicyConfig(scan_encoder=off, apex_encoder=off,
+                                                   factor_encoder=off,
+                                                   critic_groups=["proprio", "priv"]))
+    assert ac.latent_sizes() == {}
+
+
+def test_depth_size_mismatch_is_an_error():
+    with pytest.raises(ValueError, match="58 x 87"):
+        DepthBackbone({"depth": 100, "proprio": 4}, 8, DepthBackboneConfig())

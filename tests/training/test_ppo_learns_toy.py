@@ -1,0 +1,35 @@
+"""PPO raises the return on the toy point-mass env within a few seconds."""
+import csv
+
+import numpy as np
+import pytest
+
+from training.runner import OnPolicyRunner
+from training.toy_env import ToyEnvConfig, ToyPointMassEnv, toy_teacher_config
+
+
+def test_ppo_improves_over_the_initial_random_policy(tmp_path):
+    env_cfg = ToyEnvConfig(num_envs=64, seed=3)
+    runner = OnPolicyRunner(ToyPointMassEnv(env_cfg), toy_teacher_config(env_cfg, seed=3),
+                            tmp_path)
+    runner.learn(30)
+    with (tmp_path / "progress.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    step_reward = np.array([float(r["mean_step_reward"]) for r in rows])
+    # Iteration 0 acts with the untrained policy (std 1): about 0.3 per step here.
+    assert step_reward[-5:].mean() > step_reward[0] + 0.25
+    assert (tmp_path / "last.pt").exists() and (tmp_path / "best.pt").exists()
+    assert {"Episode/final_distance", "Episode/success", "learning_rate", "kl",
+            "Loss/value_loss", "samples_per_s", "collection_time"} <= set(rows[0])
+
+
+def test_roa_and_estimator_iteration_runs(tmp_path):
+    env_cfg = ToyEnvConfig(num_envs=8, history_length=3, with_factors=True)
+    cfg = toy_teacher_config(env_cfg, num_steps_per_env=8, adaptation_update_every=2,
+                             use_estimated_priv=True, hidden=16)
+    runner = OnPolicyRunner(ToyPointMassEnv(env_cfg), cfg, tmp_path)
+    runner.learn(3)
+    row = list(csv.DictReader((tmp_path / "progress.csv").open()))[-1]
+    assert float(row["Loss/estimator_loss"]) > 0 and float(row["Loss/roa_reg"]) >= 0
+    assert float(row["roa_coef"]) == pytest.approx(0.02)  # iteration 2 of the [0, 0.1, 0, 10] ramp
+    assert float(row["Loss/adaptation_loss"]) >= 0  # iteration 2 is an adaptation iteration

@@ -1,0 +1,45 @@
+"""Pure PPO / ROA rules on hand-built inputs."""
+import pytest
+import torch
+
+from training.ppo import adaptive_learning_rate, gaussian_kl, roa_coefficient, roa_regularization
+
+
+def test_adaptive_kl_learning_rate_rule():
+    target = 0.01
+    assert adaptive_learning_rate(1e-3, 0.021, target) == pytest.approx(1e-3 / 1.5)
+    assert adaptive_learning_rate(1e-3, 0.004, target) == pytest.approx(1.5e-3)
+    assert adaptive_learning_rate(1e-3, 0.01, target) == 1e-3
+    assert adaptive_learning_rate(1e-3, 0.02, target) == 1e-3  # exactly 2x: unchanged
+    assert adaptive_learning_rate(1.2e-5, 1.0, target) == 1e-5  # floor
+    assert adaptive_learning_rate(9e-3, 0.0, target) == 1e-2  # ceiling
+
+
+def test_gaussian_kl():
+    mu, std = torch.zeros(5, 2), torch.ones(5, 2)
+    assert gaussian_kl(mu, std, mu, std).abs().item() < 1e-4
+    # KL(N(0,1) || N(1,1)) = 0.5 per dim
+    assert gaussian_kl(mu, std, mu + 1.0, std).item() == pytest.approx(1.0, abs=1e-4)
+
+
+def test_roa_coefficient_schedule():
+    schedule = [0.0, 0.1, 2000.0, 3000.0]  # EP
+    assert roa_coefficient(0, schedule) == 0.0
+    assert roa_coefficient(2000, schedule) == 0.0
+    assert roa_coefficient(3500, schedule) == pytest.approx(0.05)
+    assert roa_coefficient(5000, schedule) == pytest.approx(0.1)
+    assert roa_coefficient(99999, schedule) == pytest.approx(0.1)
+
+
+def test_roa_regularization_zero_when_latents_match_and_gradient_to_priv_only():
+    z = torch.randn(4, 20, requires_grad=True)
+    z_hist = z.detach().clone().requires_grad_(True)
+    reg = roa_regularization(z, z_hist)
+    assert reg.item() == 0.0
+    reg.backward()
+    assert torch.isfinite(z.grad).all()  # no NaN from the norm at 0
+    assert z_hist.grad is None  # stop-gradient on z_hist
+
+    z2 = torch.zeros(2, 2, requires_grad=True)
+    reg2 = roa_regularization(z2, torch.tensor([[3.0, 4.0], [0.0, 1.0]]))
+    assert reg2.item() == pytest.approx((5.0 + 1.0) / 2)  # plain L2 norm, not squared

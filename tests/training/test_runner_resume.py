@@ -1,0 +1,68 @@
+"""N iterations straight == N/2, resume from last.pt, N/2 (bitwise, single-threaded torch)."""
+import csv
+
+import pytest
+import torch
+
+from training.runner import OnPolicyRunner
+from training.toy_env import ToyEnvConfig, ToyPointMassEnv, toy_teacher_config
+
+ENV = ToyEnvConfig(num_envs=8, episode_length=12, history_length=3, with_factors=True, seed=5)
+
+
+@pytest.fixture
+def single_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def make_runner(run_dir, extra=None):
+    # Estimated priv and ROA on, adaptation every 3 iterations: every state path is exercised.
+    cfg = toy_teacher_config(ENV, num_steps_per_env=8, adaptation_update_every=3,
+                             use_estimated_priv=True, hidden=16, save_every=2)
+    cfg.runner.print_progress = False
+    return OnPolicyRunner(ToyPointMassEnv(ENV), cfg, run_dir, extra_state=extra)
+
+
+def modules(runner):
+    return {"ac": runner.actor_critic, "est": runner.estimator, "adapt": runner.adaptation}
+
+
+def test_resume_is_exact(tmp_path, single_thread):
+    straight = make_runner(tmp_path / "straight")
+    straight.learn(8)
+
+    first = make_runner(tmp_path / "split", extra=lambda: {"levels": [1, 2]})
+    first.learn(4)
+    # The config comes from the checkpoint alone.
+    second, extra = OnPolicyRunner.from_checkpoint(ToyPointMassEnv(ENV),
+                                                   tmp_path / "split" / "last.pt",
+                                                   tmp_path / "split")
+    assert extra == {"levels": [1, 2]}
+    assert second.iteration == 4
+    second.learn(4)
+
+    assert second.iteration == straight.iteration == 8
+    assert second.ppo.learning_rate == straight.ppo.learning_rate
+    for name, module in modules(straight).items():
+        other = modules(second)[name].state_dict()
+        for key, value in module.state_dict().items():
+            assert torch.equal(value, other[key]), f"{name}.{key} differs after resume"
+
+    def column(run, name):
+        with (tmp_path / run / "progress.csv").open() as f:
+            return [r[name] for r in csv.DictReader(f)]
+    assert column("split", "iteration") == [str(i) for i in range(8)]
+    assert column("split", "mean_reward") == column("straight", "mean_reward")
+    assert column("split", "Loss/value_loss") == column("straight", "Loss/value_loss")
+
+
+def test_resume_rejects_a_different_env(tmp_path):
+    runner = make_runner(tmp_path)
+    runner.learn(1)
+    other_env = ToyPointMassEnv(ToyEnvConfig(num_envs=8, history_length=4, with_factors=True))
+    cfg = toy_teacher_config(other_env.cfg, num_steps_per_env=8, hidden=16)
+    with pytest.raises(ValueError, match="was trained on obs_sizes"):
+        OnPolicyRunner(other_env, cfg, tmp_path / "other").resume(tmp_path / "last.pt")

@@ -1,0 +1,243 @@
+"""PPO for the teacher, with ROA (regularized online adaptation) and the estimator's MSE update.
+
+The PPO part is rsl_rl v1's: clipped surrogate, clipped value loss, entropy bonus, adaptive-KL
+learning rate, gradient-norm clipping, epochs of random minibatches. ROA follows EP/DWBC
+(anchor_facts 8c):
+
+* the actor-critic loss gets lambda(t) * mean_i ||z_priv,i - sg(z_hist,i)||_2 (a plain L2 norm),
+  pulling the factor encoder mu toward what the adaptation module phi can infer;
+* every `adaptation_update_every` iterations the rollout acts on z_hist (so phi trains on its own
+  state distribution) and phi is then fit to sg(z_priv) with its own Adam optimizer.
+
+The estimator regresses the privileged group from the history with MSE, one step per PPO
+minibatch on its own optimizer, as EP does.
+"""
+
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+from leeps_drake.policies.actor_critic import TeacherActorCritic
+from leeps_drake.policies.adaptation import AdaptationModule
+from leeps_drake.policies.estimator import Estimator
+from training.storage import RolloutStorage
+
+
+@dataclass
+class RoaConfig:
+    """Regularized online adaptation (anchor_facts 8c)."""
+
+    enabled: bool = True  # needs the policy's factor encoder; builds an adaptation module
+    # lambda(t) = l0 + (l1 - l0) * clip((t - t_start) / t_len, 0, 1): [l0, l1, t_start, t_len]
+    # with t in iterations. EP: [0, 0.1, 2000, 3000]; DWBC: [0, 0.1, 3000, 7000].
+    reg_coef_schedule: list[float] = field(default_factory=lambda: [0.0, 0.1, 2000.0, 3000.0])
+    adaptation_update_every: int = 20  # [iterations] EP/DWBC dagger_update_freq
+    adaptation_learning_rate: float = 1e-3  # Adam; EP uses the PPO learning rate
+    adaptation_epochs: int = 5
+    adaptation_mini_batches: int = 4
+
+
+@dataclass
+class PPOConfig:
+    """PPO hyper-parameters; defaults are LG/rsl_rl's (anchor_facts 8a)."""
+
+    num_steps_per_env: int = 24  # rollout length T per iteration [policy steps]
+    num_learning_epochs: int = 5  # passes over each rollout
+    num_mini_batches: int = 4  # minibatches per pass
+    clip_param: float = 0.2  # epsilon of the clipped surrogate and the value clipping
+    gamma: float = 0.99  # discount per policy step
+    lam: float = 0.95  # GAE lambda
+    value_loss_coef: float = 1.0
+    use_clipped_value_loss: bool = True
+    entropy_coef: float = 0.01
+    learning_rate: float = 1e-3  # initial Adam lr (EP: 2e-4)
+    schedule: str = "adaptive"  # "adaptive" (KL rule below) or "fixed"
+    desired_kl: float = 0.01  # KL > 2x target: lr / 1.5; KL < target / 2: lr * 1.5
+    min_learning_rate: float = 1e-5
+    max_learning_rate: float = 1e-2
+    max_grad_norm: float = 1.0
+    normalize_advantages: bool = True  # over the whole rollout (rsl_rl v1)
+    estimator_learning_rate: float = 1e-4  # Adam, EP
+    # Act on the estimator's x^p_t instead of the true one during rollouts (EP's
+    # train_with_estimated_states); PPO evaluates the actor on the same inputs.
+    use_estimated_priv: bool = False
+    roa: RoaConfig = field(default_factory=RoaConfig)
+
+
+def adaptive_learning_rate(lr: float, kl: float, desired_kl: float, min_lr: float = 1e-5,
+                           max_lr: float = 1e-2) -> float:
+    """rsl_rl's rule: lr / 1.5 (>= min_lr) if kl > 2 * desired, lr * 1.5 (<= max_lr) if kl <
+    desired / 2, else unchanged."""
+    if kl > 2.0 * desired_kl:
+        return max(min_lr, lr / 1.5)
+    if kl < desired_kl / 2.0:
+        return min(max_lr, lr * 1.5)
+    return lr
+
+
+def gaussian_kl(mean_old: torch.Tensor, std_old: torch.Tensor, mean_new: torch.Tensor,
+                std_new: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of KL(old || new) between diagonal Gaussians (summed over dims)."""
+    kl = (torch.log(std_new / std_old + 1e-5)
+          + (std_old.square() + (mean_old - mean_new).square()) / (2.0 * std_new.square()) - 0.5)
+    return kl.sum(-1).mean()
+
+
+def roa_coefficient(iteration: int, schedule: list[float]) -> float:
+    """lambda(t) of the linear schedule [l0, l1, t_start, t_len]."""
+    l0, l1, t_start, t_len = schedule
+    progress = min(max((iteration - t_start) / max(t_len, 1e-9), 0.0), 1.0)
+    return l0 + (l1 - l0) * progress
+
+
+def roa_regularization(z_priv: torch.Tensor, z_hist: torch.Tensor) -> torch.Tensor:
+    """mean_i ||z_priv,i - sg(z_hist,i)||_2 (not squared); the gradient flows to z_priv only."""
+    return torch.linalg.vector_norm(z_priv - z_hist.detach(), dim=-1).mean()
+
+
+class PPO:
+    """Owns the optimizers; `act` for rollouts, `update` once per iteration."""
+
+    def __init__(self, actor_critic: TeacherActorCritic, cfg: PPOConfig, *,
+                 estimator: Estimator | None = None,
+                 adaptation: AdaptationModule | None = None):
+        self.cfg = cfg
+        self.actor_critic = actor_critic
+        self.estimator = estimator
+        self.adaptation = adaptation
+        if cfg.roa.enabled and (adaptation is None or actor_critic.factor_encoder is None):
+            raise ValueError("roa.enabled needs a factor encoder in the policy and an adaptation "
+                             "module")
+        if cfg.use_estimated_priv and (estimator is None or actor_critic.priv_group is None):
+            raise ValueError("use_estimated_priv needs an estimator and policy.priv_group")
+        if cfg.schedule not in ("adaptive", "fixed"):
+            raise ValueError(f"unknown schedule {cfg.schedule!r}; known: ['adaptive', 'fixed']")
+        self.learning_rate = cfg.learning_rate
+        self.optimizer = torch.optim.Adam(actor_critic.parameters(), lr=cfg.learning_rate)
+        self.estimator_optimizer = (torch.optim.Adam(estimator.parameters(),
+                                                     lr=cfg.estimator_learning_rate)
+                                    if estimator is not None else None)
+        self.adaptation_optimizer = (torch.optim.Adam(adaptation.parameters(),
+                                                      lr=cfg.roa.adaptation_learning_rate)
+                                     if cfg.roa.enabled else None)
+
+    def override_sizes(self) -> dict[str, int]:
+        """Sizes of the actor inputs a rollout may replace, for the storage."""
+        sizes = {}
+        if self.cfg.use_estimated_priv:
+            sizes["priv"] = self.estimator.output_size
+        if self.cfg.roa.enabled:
+            sizes["z"] = self.adaptation.latent_size
+        return sizes
+
+    def uses_adapted_latent(self, iteration: int) -> bool:
+        """Whether this iteration's rollout acts on z_hist and ends with an adaptation update."""
+        return self.cfg.roa.enabled and iteration % self.cfg.roa.adaptation_update_every == 0
+
+    def act(self, obs: dict[str, torch.Tensor], iteration: int):
+        """Rollout step: (actions, log_prob, mean, std, values, overrides used by the actor)."""
+        overrides = {}
+        if self.cfg.use_estimated_priv:
+            overrides["priv"] = self.estimator(obs)
+        if self.uses_adapted_latent(iteration):
+            overrides["z"] = self.adaptation(obs)
+        actions, log_prob, mean, std = self.actor_critic.act(obs, **overrides)
+        return actions, log_prob, mean, std, self.actor_critic.value(obs), overrides
+
+    def update(self, storage: RolloutStorage, iteration: int) -> dict[str, float]:
+        """PPO epochs (+ ROA term, estimator steps); then phi's update when it is due."""
+        cfg = self.cfg
+        advantages = storage.advantages
+        if cfg.normalize_advantages:
+            storage.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        roa_coef = (roa_coefficient(iteration, cfg.roa.reg_coef_schedule)
+                    if cfg.roa.enabled else 0.0)
+        sums: dict[str, float] = {}
+        num_batches = 0
+        for batch in storage.mini_batches(cfg.num_mini_batches, cfg.num_learning_epochs):
+            ev = self.actor_critic.evaluate(batch.obs, batch.actions, **batch.overrides)
+            with torch.no_grad():
+                kl = gaussian_kl(batch.old_mean, batch.old_std, ev.mean, ev.std).item()
+            if cfg.schedule == "adaptive" and cfg.desired_kl > 0:
+                self.learning_rate = adaptive_learning_rate(
+                    self.learning_rate, kl, cfg.desired_kl, cfg.min_learning_rate,
+                    cfg.max_learning_rate)
+                for group in self.optimizer.param_groups:
+                    group["lr"] = self.learning_rate
+
+            ratio = torch.exp(ev.log_prob - batch.old_log_prob)
+            surrogate = -batch.advantages * ratio
+            surrogate_clipped = -batch.advantages * ratio.clamp(1.0 - cfg.clip_param,
+                                                                1.0 + cfg.clip_param)
+            surrogate_loss = torch.max(surrogate, surrogate_clipped).mean()
+            if cfg.use_clipped_value_loss:
+                value_clipped = batch.old_values + (ev.value - batch.old_values).clamp(
+                    -cfg.clip_param, cfg.clip_param)
+                value_loss = torch.max((ev.value - batch.returns).square(),
+                                       (value_clipped - batch.returns).square()).mean()
+            else:
+                value_loss = (ev.value - batch.returns).square().mean()
+            entropy = ev.entropy.mean()
+            loss = surrogate_loss + cfg.value_loss_coef * value_loss - cfg.entropy_coef * entropy
+            metrics = {"surrogate_loss": surrogate_loss.item(), "value_loss": value_loss.item(),
+                       "entropy": entropy.item(), "kl": kl}
+            if cfg.roa.enabled:
+                with torch.no_grad():
+                    z_hist = self.adaptation(batch.obs)
+                reg = roa_regularization(self.actor_critic.encode_factors(batch.obs), z_hist)
+                loss = loss + roa_coef * reg
+                metrics["roa_reg"] = reg.item()
+            self._step(self.optimizer, self.actor_critic, loss)
+
+            if self.estimator is not None:
+                estimator_loss = self.estimator.loss(batch.obs)
+                self._step(self.estimator_optimizer, self.estimator, estimator_loss)
+                metrics["estimator_loss"] = estimator_loss.item()
+            for k, v in metrics.items():
+                sums[k] = sums.get(k, 0.0) + v
+            num_batches += 1
+
+        result = {k: v / num_batches for k, v in sums.items()}
+        result["learning_rate"] = self.learning_rate
+        result["action_std"] = self.actor_critic.log_std.exp().mean().item()
+        if cfg.roa.enabled:
+            result["roa_coef"] = roa_coef
+        if self.uses_adapted_latent(iteration):
+            result["adaptation_loss"] = self.update_adaptation(storage)
+        return result
+
+    def update_adaptation(self, storage: RolloutStorage) -> float:
+        """Fit phi to sg(z_priv) on this rollout: mean ||sg(z_priv) - z_hist||_2."""
+        roa = self.cfg.roa
+        total, count = 0.0, 0
+        for batch in storage.mini_batches(roa.adaptation_mini_batches, roa.adaptation_epochs):
+            with torch.no_grad():
+                z_priv = self.actor_critic.encode_factors(batch.obs)
+            loss = roa_regularization(self.adaptation(batch.obs), z_priv)
+            self._step(self.adaptation_optimizer, self.adaptation, loss)
+            total, count = total + loss.item(), count + 1
+        return total / count
+
+    def _step(self, optimizer: torch.optim.Optimizer, module: nn.Module, loss: torch.Tensor):
+        optimizer.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(module.parameters(), self.cfg.max_grad_norm)
+        optimizer.step()
+
+    def state_dict(self) -> dict:
+        state = {"learning_rate": self.learning_rate, "optimizer": self.optimizer.state_dict()}
+        if self.estimator_optimizer is not None:
+            state["estimator_optimizer"] = self.estimator_optimizer.state_dict()
+        if self.adaptation_optimizer is not None:
+            state["adaptation_optimizer"] = self.adaptation_optimizer.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restores the optimizers and the adapted learning rate (not the config's initial one)."""
+        self.learning_rate = float(state["learning_rate"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if self.estimator_optimizer is not None:
+            self.estimator_optimizer.load_state_dict(state["estimator_optimizer"])
+        if self.adaptation_optimizer is not None:
+            self.adaptation_optimizer.load_state_dict(state["adaptation_optimizer"])

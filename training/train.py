@@ -1,0 +1,118 @@
+"""Train the LEEPS teacher with PPO on the batched Drake env.
+
+    python training/train.py --config training/configs/teacher.yaml [--set "{yaml}"]
+                             [--resume RUN_DIR] [--workers N] [--iterations N]
+
+A run directory holds the resolved config (config.yaml), the git commit and command line,
+progress.csv, learning-curve PNGs and the checkpoints last.pt / best.pt (written atomically; each
+embeds the resolved config, so `simulate --policy RUN_DIR/last.pt` needs no other file).
+"""
+import argparse
+import dataclasses
+import shlex
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
+    sys.path.insert(0, str(REPO))
+
+from leeps_drake.config import dump_config, load_config  # noqa: E402
+from leeps_drake.env import EnvConfig  # noqa: E402
+from training.train_config import TeacherTrainConfig  # noqa: E402
+
+
+@dataclass
+class TrainRunConfig:
+    """A teacher training run: the env, the learner, and how long."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    teacher: TeacherTrainConfig = field(default_factory=TeacherTrainConfig)
+    iterations: int = 1000  # PPO iterations to run (in total, counting resumed ones)
+    workers: int = 1  # env worker processes
+    plot_every: int = 25  # [iterations] between learning-curve PNG refreshes
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=None, help="YAML config (TrainRunConfig)")
+    ap.add_argument("--set", dest="overrides", default=None, help="YAML merged over the config")
+    ap.add_argument("--resume", type=Path, default=None, help="run directory to continue")
+    ap.add_argument("--run-dir", type=Path, default=None, help="new run directory")
+    ap.add_argument("--workers", type=int, default=None, help="env worker processes")
+    ap.add_argument("--iterations", type=int, default=None, help="total PPO iterations")
+    return ap.parse_args(argv)
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], check=True,
+                              capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def resolve(args) -> tuple[TrainRunConfig, Path]:
+    if args.resume is not None:
+        cfg_path = args.resume / "config.yaml"
+        if not (args.resume / "last.pt").is_file():
+            raise SystemExit(f"train.py: error: {args.resume} holds no last.pt to resume")
+        cfg = load_config(TrainRunConfig, args.config or cfg_path, args.overrides)
+        run_dir = args.resume
+    else:
+        cfg = load_config(TrainRunConfig, args.config, args.overrides)
+        run_dir = args.run_dir or REPO / "runs" / "teacher"
+        if (run_dir / "last.pt").exists():
+            raise SystemExit(f"train.py: error: {run_dir} already holds a run; pass --resume "
+                             f"{run_dir} or another --run-dir")
+    if args.workers is not None:
+        cfg = dataclasses.replace(cfg, workers=args.workers)
+    if args.iterations is not None:
+        cfg = dataclasses.replace(cfg, iterations=args.iterations)
+    return cfg, run_dir
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    try:
+        cfg, run_dir = resolve(args)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"train.py: error: {e}")
+    import torch
+
+    from leeps_drake.vec_env import make_vec_env
+    from training.runner import OnPolicyRunner
+    torch.set_num_threads(1)  # the cores belong to the env workers
+    run_dir.mkdir(parents=True, exist_ok=True)
+    text = dump_config(cfg)
+    (run_dir / "config.yaml").write_text(text)
+    with open(run_dir / "commands.txt", "a") as f:
+        f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
+    env = make_vec_env(cfg.env, cfg.workers)
+    runner = OnPolicyRunner(env, cfg.teacher, run_dir, config_text=text,
+                            extra_state=lambda: {"curriculum": env.curriculum_state(),
+                                                 "env_config": dump_config(cfg.env)})
+    try:
+        if args.resume is not None:
+            extra = runner.resume(run_dir / "last.pt")
+            if "curriculum" in extra:
+                env.load_curriculum_state(extra["curriculum"])
+        while runner.iteration < cfg.iterations:
+            runner.learn(min(cfg.plot_every, cfg.iterations - runner.iteration))
+            _plot(run_dir)
+    finally:
+        env.close()
+
+
+def _plot(run_dir: Path) -> None:
+    try:
+        from training.plots import plot_progress
+    except ImportError:
+        return
+    plot_progress(run_dir / "progress.csv", run_dir)
+
+
+if __name__ == "__main__":
+    main()

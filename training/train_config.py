@@ -1,0 +1,33 @@
+"""Config dataclasses of a training run (the policy, estimator, adaptation and PPO parts live
+next to their modules). A run's resolved config is embedded in every checkpoint."""
+
+from dataclasses import dataclass, field
+
+from leeps_drake.policies.actor_critic import PolicyConfig
+from leeps_drake.policies.adaptation import AdaptationConfig
+from leeps_drake.policies.estimator import EstimatorConfig
+from training.ppo import PPOConfig
+
+
+@dataclass
+class RunnerConfig:
+    """Seeding, observation normalization, logging and checkpoint knobs of OnPolicyRunner."""
+
+    seed: int = 1  # seeds torch, numpy and python random before the networks are built
+    save_every: int = 50  # [iterations] between last.pt writes
+    normalize_observations: bool = True  # running mean/std per group
+    normalizer_clip: float = 10.0  # normalized values are clipped to +-this
+    reward_window: int = 100  # [episodes] in the logged mean episode reward / length
+    tensorboard: bool = True  # also log to <run_dir>/tb when tensorboard is installed
+    print_progress: bool = True  # one line per iteration
+
+
+@dataclass
+class TeacherTrainConfig:
+    """Everything a teacher run needs; embedded in every checkpoint."""
+
+    runner: RunnerConfig = field(default_factory=RunnerConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
