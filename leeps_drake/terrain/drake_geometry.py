@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.geometry import (AddContactMaterial, Box, GeometryId, GeometryInstance,
-                              IllustrationProperties, PerceptionProperties, ProximityProperties)
+                              IllustrationProperties, PerceptionProperties, ProximityProperties,
+                              Rgba)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 
@@ -56,9 +57,9 @@ def _register(plant, body, X_BG, shape, name, friction, rgba) -> list[GeometryId
                                                    proximity)
     instance = GeometryInstance(X_BG, shape, f"{name}_visual")
     illustration = IllustrationProperties()
-    illustration.AddProperty("phong", "diffuse", rgba)
+    illustration.AddProperty("phong", "diffuse", Rgba(*rgba))
     perception = PerceptionProperties()
-    perception.AddProperty("phong", "diffuse", rgba)
+    perception.AddProperty("phong", "diffuse", Rgba(*rgba))
     instance.set_illustration_properties(illustration)
     instance.set_perception_properties(perception)
     visual_id = plant.RegisterVisualGeometry(body, instance)

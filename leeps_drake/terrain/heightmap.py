@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 FLOOR_Z = -1.0  # [m] the pit floor under every tile; walkable tops sit near z = 0
-# The floor is a FLOOR_SIZE x FLOOR_SIZE x 1 m box with its top at FLOOR_Z, not a HalfSpace: an
-# infinite AABB among many anchored boxes crashes FCL's anchored-geometry tree in Drake 1.51.
+# The floor is a FLOOR_SIZE x FLOOR_SIZE x 1 m box with its top at FLOOR_Z, not a HalfSpace: a
+# HalfSpace rotated about its normal (as HalfSpace.MakePose makes it) among ~100 anchored boxes
+# segfaults SceneGraph's collision engine in Drake 1.51.1 (registration or context copy).
 FLOOR_SIZE = 200.0  # [m]
 TOUCH_EPS = 0.01  # [m] an interval starting this close above the ground rests on it
 NO_CEILING = np.inf
