@@ -68,33 +68,53 @@ def add_plant_and_robot(builder, config: SceneConfig):
 def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
                 scan_config=None, depth_config=None, policy=None,
                 show_scans: bool = False) -> Scene:
-    """Builds the diagram. `tile` overrides config.terrain; `meshcat` adds a visualizer."""
+    """Builds the diagram. `tile` overrides config.terrain; `meshcat` adds a visualizer.
+
+    scan_config adds a ScanDotSensor; depth_config a depth camera on the A1's D435i frame;
+    policy (a systems.policy.PolicyCheckpoint) a PolicySystem driving the PdController (then
+    there is no exported `action` port); show_scans draws the scan dots in Meshcat.
+    """
     from leeps_drake.terrain.drake_geometry import add_tile_geometry
     tile = make_scene_tile(config) if tile is None else tile
+    if policy is not None and scan_config is None:
+        scan_config = policy.env_config.scan
     builder = DiagramBuilder()
     plant, scene_graph, handles = add_plant_and_robot(builder, config)
     add_tile_geometry(plant, tile, friction=config.physics.friction)
     plant.Finalize()
     pd = add_pd_controller(builder, plant, handles, config.pd)
-    builder.ExportInput(pd.get_input_port(), "action")
     builder.ExportOutput(plant.get_state_output_port(), "state")
     scan_sensor = None
     if scan_config is not None:
         from leeps_drake.systems.scan_dots import add_scan_dot_sensor
         scan_sensor = add_scan_dot_sensor(builder, plant, scene_graph, handles.base_body,
-                                          scan_config)
+                                          scan_config, grid=tile.grid)
         builder.ExportOutput(scan_sensor.GetOutputPort("terrain_scan"), "terrain_scan")
         builder.ExportOutput(scan_sensor.GetOutputPort("apex_scan"), "apex_scan")
+    if policy is not None:
+        from leeps_drake.systems.policy import add_policy
+        add_policy(builder, plant, scan_sensor, pd, handles, policy, tile.target)
+    else:
+        builder.ExportInput(pd.get_input_port(), "action")
     depth = None
     if depth_config is not None:
         from leeps_drake.systems.depth_camera import add_depth_camera
-        depth = add_depth_camera(builder, plant, scene_graph, handles.camera_frame, depth_config)
-        builder.ExportOutput(depth[1].get_output_port(), "depth")
+        depth = add_depth_camera(builder, scene_graph, config=depth_config, plant=plant,
+                                 camera_frame=handles.camera_frame)
+        builder.ExportOutput(depth[1].GetOutputPort("processed_depth"), "depth")
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+        if show_scans and scan_sensor is not None:
+            from leeps_drake.systems.scan_dots import scan_points
+            from leeps_drake.systems.scan_visualizer import ScanDotVisualizer
+            pts, apex = scan_points(scan_config)
+            viz = builder.AddNamedSystem("scan_visualizer", ScanDotVisualizer(
+                meshcat=meshcat, num_terrain=len(pts), num_apex=len(apex),
+                visualizer=visualizer))
+            builder.Connect(scan_sensor.GetOutputPort("scan_points_W"), viz.get_input_port())
     diagram = builder.Build()
     return Scene(diagram=diagram, plant=plant, scene_graph=scene_graph, handles=handles, pd=pd,
                  tile=tile, config=config, scan_sensor=scan_sensor, depth=depth,

@@ -94,13 +94,24 @@ def run(args) -> dict:
         args.html.parent.mkdir(parents=True, exist_ok=True)
         args.html.write_text(meshcat.StaticHtml())
     if depth_cfg is not None:
-        from leeps_drake.systems.depth_camera import save_depth_pngs
         save_depth_pngs(frames, depth_cfg, args.depth_png)
     pc = scene.plant.GetMyContextFromRoot(ctx)
     p = scene.plant.EvalBodyPoseInWorld(pc, scene.handles.base_body).translation()
     dist = float(np.linalg.norm(p[:2] - scene.tile.target[:2]))
     return {"final_base": p, "target": scene.tile.target, "distance": dist,
             "critical": (scene.tile.critical_name, scene.tile.critical_dimension)}
+
+
+def save_depth_pngs(frames, config, out_dir: Path) -> None:
+    """Processed depth frames (normalized to [-0.5, 0.5]) as grey PNGs, near = dark."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.image import imsave
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for k, f in enumerate(frames):
+        img = np.asarray(f).reshape(config.out_height, config.out_width) + 0.5
+        imsave(out_dir / f"depth_{k:04d}.png", np.clip(img, 0.0, 1.0), cmap="gray", vmin=0,
+               vmax=1)
 
 
 def main(argv=None):
