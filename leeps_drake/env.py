@@ -24,7 +24,7 @@ from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, standing_positions
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import ScanDotConfig, apex_scan, scan_points, terrain_scan
 from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
-from leeps_drake.terrain.generators import make_tile
+from leeps_drake.terrain.generators import GENERATORS, make_tile
 from leeps_drake.terrain.tile import TILE_GRID
 
 
@@ -66,6 +66,16 @@ class CurriculumConfig:
     max_init_level: int = 0  # paper: robots start at the easiest level
     tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
 
+    def validate(self):
+        # An unknown kind would otherwise surface only when an env of that block first resets
+        # (inside a worker process, or never if no env is assigned to it).
+        unknown = [k for k in self.kinds if k not in GENERATORS]
+        if unknown:
+            raise ValueError(f"unknown terrain kind(s) {', '.join(unknown)} in curriculum.kinds; "
+                             f"known: {', '.join(GENERATORS)}")
+        if not self.kinds:
+            raise ValueError("curriculum.kinds is empty")
+
 
 @dataclass
 class EnvConfig:
@@ -89,6 +99,7 @@ class EnvConfig:
 
     def validate(self):
         rew.check_weights(self.rewards)
+        self.curriculum.validate()
         if self.task_start >= self.episode_length:
             raise ValueError("task_start must be < episode_length")
         if round(self.control_dt / self.scene.physics.time_step, 6) % 1:

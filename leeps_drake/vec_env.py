@@ -22,6 +22,11 @@ def split_envs(num_envs: int, num_workers: int) -> list[np.ndarray]:
     return [a for a in np.array_split(np.arange(num_envs), num_workers) if len(a)]
 
 
+def leeps_env_factory(config: EnvConfig, num_envs: int, env_ids) -> LeepsEnv:
+    """Picklable env factory for worker processes: `partial(leeps_env_factory, config)`."""
+    return LeepsEnv(dataclasses.replace(config, num_envs=num_envs), env_ids=env_ids)
+
+
 def make_vec_env(config: EnvConfig, num_workers: int = 1):
     if num_workers <= 1:
         return SerialVecEnv(config)

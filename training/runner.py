@@ -46,6 +46,8 @@ class OnPolicyRunner:
                  extra_state: Callable[[], dict] | None = None):
         self.env, self.cfg, self.run_dir = env, cfg, Path(run_dir)
         self.config_text, self.extra_state = config_text, extra_state
+        if cfg.runner.torch_threads > 0:
+            torch.set_num_threads(cfg.runner.torch_threads)
         seed_everything(cfg.runner.seed)
         self.actor_critic, self.estimator, self.adaptation = build_teacher(
             env.obs_sizes, env.num_actions, cfg.policy, cfg.estimator, cfg.adaptation,
@@ -99,6 +101,8 @@ class OnPolicyRunner:
 
     def _collect(self, sums: dict[str, float], counts: dict[str, float]) -> float:
         """One rollout into the storage; returns the sum of rewards. Fills per-term sums."""
+        if hasattr(self.env, "collect"):
+            return self._collect_chunk(sums, counts)
         gamma = self.cfg.ppo.gamma
         reward_sum = 0.0
         self.storage.clear()
@@ -119,6 +123,39 @@ class OnPolicyRunner:
             last_values = self.actor_critic.value(self._obs)
         self.storage.compute_returns(last_values.clone(), gamma, self.cfg.ppo.lam)
         return reward_sum
+
+    def _collect_chunk(self, sums: dict[str, float], counts: dict[str, float]) -> float:
+        """One rollout from workers that act themselves (training/rollout_workers.py).
+
+        They act on observations normalized with the statistics frozen at the start of the
+        iteration; the statistics then take in the chunk's raw observations."""
+        env = self.env
+        weights = {"actor_critic": self.actor_critic.state_dict()}
+        if self.estimator is not None:
+            weights["estimator"] = self.estimator.state_dict()
+        if self.adaptation is not None:
+            weights["adaptation"] = self.adaptation.state_dict()
+        norm = self.normalizer.state_dict() if self.normalizer is not None else None
+        steps, overrides = env.collect(weights, norm, self.iteration)
+        chunk = {k: torch.from_numpy(env.chunk(k)) for k in (
+            "actions", "log_probs", "values", "means", "stds", "rewards", "dones")}
+        obs = {g: torch.from_numpy(env.chunk(f"obs/{g}")) for g in self.groups}
+        ovr = {k: torch.from_numpy(env.chunk(f"ovr/{k}")) for k in overrides}
+        raw_rewards = env.chunk("raw_rewards")
+        dones = chunk["dones"].numpy()
+        self.storage.clear()
+        for t in range(self.cfg.ppo.num_steps_per_env):
+            self.storage.add({g: x[t] for g, x in obs.items()}, chunk["actions"][t],
+                             chunk["log_probs"][t], chunk["values"][t], chunk["means"][t],
+                             chunk["stds"][t], chunk["rewards"][t], chunk["dones"][t],
+                             {k: x[t] for k, x in ovr.items()})
+            self._track_episodes(raw_rewards[t], dones[t], steps[t], sums, counts)
+        if self.normalizer is not None:
+            self.normalizer.update({g: env.chunk(f"raw/{g}").reshape(-1, self.env.obs_sizes[g])
+                                    for g in self.groups})
+        last_values = torch.from_numpy(env.chunk("last_values"))
+        self.storage.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
+        return float(raw_rewards.sum())
 
     def _track_episodes(self, rewards, dones, infos, sums, counts) -> None:
         self._ep_return += rewards
@@ -144,7 +181,7 @@ class OnPolicyRunner:
         if self._logger is None:
             self._logger = ProgressLogger(self.run_dir, tensorboard=self.cfg.runner.tensorboard,
                                           resume_iteration=self._resumed_at)
-        if not self._env_started:
+        if not self._env_started and not hasattr(self.env, "collect"):
             self._ingest(self.env.reset())
             self._env_started = True
         steps = self.cfg.ppo.num_steps_per_env * self.env.num_envs
@@ -166,7 +203,8 @@ class OnPolicyRunner:
                 self.save(self.run_dir / "best.pt")
             if self.iteration % self.cfg.runner.save_every == 0:
                 self.save(self.run_dir / "last.pt")
-        self.save(self.run_dir / "last.pt")
+        if num_iterations > 0 and self.iteration % self.cfg.runner.save_every != 0:
+            self.save(self.run_dir / "last.pt")  # the final state, unless just written
 
     def _log(self, losses, sums, counts, step_reward, collect_s, update_s) -> None:
         samples_per_s = self.cfg.ppo.num_steps_per_env * self.env.num_envs / (collect_s + update_s)

@@ -32,6 +32,14 @@ class TrainRunConfig:
     teacher: TeacherTrainConfig = field(default_factory=TeacherTrainConfig)
     iterations: int = 1000  # PPO iterations to run (in total, counting resumed ones)
     workers: int = 1  # env worker processes
+    # How rollouts are gathered: "chunked" (workers run the policy and return whole rollout
+    # chunks; one message per iteration), "lockstep" (the learner acts for every env each step
+    # over shared memory), or "serial" (all envs in the learner's process).
+    rollout: str = "chunked"
+
+    def validate(self):
+        if self.rollout not in ("chunked", "lockstep", "serial"):
+            raise ValueError(f"unknown rollout {self.rollout!r}; known: chunked, lockstep, serial")
     plot_every: int = 25  # [iterations] between learning-curve PNG refreshes
 
 
@@ -80,17 +88,13 @@ def main(argv=None):
         cfg, run_dir = resolve(args)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"train.py: error: {e}")
-    import torch
-
-    from leeps_drake.vec_env import make_vec_env
     from training.runner import OnPolicyRunner
-    torch.set_num_threads(1)  # the cores belong to the env workers
     run_dir.mkdir(parents=True, exist_ok=True)
     text = dump_config(cfg)
     (run_dir / "config.yaml").write_text(text)
     with open(run_dir / "commands.txt", "a") as f:
         f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
-    env = make_vec_env(cfg.env, cfg.workers)
+    env = make_rollout_env(cfg)
     runner = OnPolicyRunner(env, cfg.teacher, run_dir, config_text=text,
                             extra_state=lambda: {"curriculum": env.curriculum_state(),
                                                  "env_config": dump_config(cfg.env)})
@@ -104,6 +108,30 @@ def main(argv=None):
             _plot(run_dir)
     finally:
         env.close()
+
+
+def make_rollout_env(cfg: TrainRunConfig):
+    """The env (or rollout workers) the runner drives, per cfg.rollout."""
+    from leeps_drake.vec_env import SerialVecEnv, make_vec_env
+    if cfg.rollout == "serial" or (cfg.rollout == "chunked" and cfg.workers <= 1):
+        return SerialVecEnv(cfg.env)
+    if cfg.rollout == "lockstep":
+        return make_vec_env(cfg.env, cfg.workers)
+    import functools
+
+    from leeps_drake.env import LeepsEnv
+    from leeps_drake.vec_env import leeps_env_factory
+    from training.ppo import PPO
+    from training.rollout_workers import ChunkedRolloutWorkers
+    from training.teacher import build_teacher, required_groups
+    t = cfg.teacher
+    obs_sizes = LeepsEnv.observation_sizes(cfg.env)
+    ac, est, adapt = build_teacher(obs_sizes, 12, t.policy, t.estimator, t.adaptation,
+                                   t.ppo.roa.enabled)
+    ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt)
+    return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),
+                                 cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,
+                                 ppo.override_sizes(), required_groups(ac, est, adapt))
 
 
 def _plot(run_dir: Path) -> None:

@@ -20,6 +20,10 @@ class RunnerConfig:
     reward_window: int = 100  # [episodes] in the logged mean episode reward / length
     tensorboard: bool = True  # also log to <run_dir>/tb when tensorboard is installed
     print_progress: bool = True  # one line per iteration
+    # torch intra-op threads, set process-wide by the runner (0 = leave torch's default). The
+    # networks are small: on 2 cores shared with env workers, 2 threads ran the toy PPO test
+    # 12x slower than 1 (spinning threads contend with the simulator).
+    torch_threads: int = 1
 
 
 @dataclass

@@ -10,14 +10,6 @@ from training.toy_env import ToyEnvConfig, ToyPointMassEnv, toy_teacher_config
 ENV = ToyEnvConfig(num_envs=8, episode_length=12, history_length=3, with_factors=True, seed=5)
 
 
-@pytest.fixture
-def single_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def make_runner(run_dir, extra=None):
     # Estimated priv and ROA on, adaptation every 3 iterations: every state path is exercised.
     cfg = toy_teacher_config(ENV, num_steps_per_env=8, adaptation_update_every=3,
@@ -30,7 +22,8 @@ def modules(runner):
     return {"ac": runner.actor_critic, "est": runner.estimator, "adapt": runner.adaptation}
 
 
-def test_resume_is_exact(tmp_path, single_thread):
+def test_resume_is_exact(tmp_path):
+    assert torch.get_num_threads() == 1  # conftest.py; bitwise equality needs it
     straight = make_runner(tmp_path / "straight")
     straight.learn(8)
 

@@ -15,12 +15,20 @@ env:
 teacher:
   runner:
     save_every: 20
+    torch_threads: 2         # workers and learner take turns, so the learner uses both cores
+  policy:
+    # Half of EP's widths: on one CPU core the PPO update of [512, 256, 128] networks cost as
+    # much wall time per sample as the simulation (0.4-0.6 s per 960-sample iteration).
+    actor_hidden: [256, 128, 64]
+    critic_hidden: [256, 128, 64]
   ppo:
     num_steps_per_env: 24
     # Fixed: with ~1k samples per iteration the adaptive-KL rule drove the rate to its 1e-5
     # floor within one iteration (KL 0.015-0.02 at 3e-4 here).
     schedule: fixed
     learning_rate: 0.0003
+    num_mini_batches: 2      # 480-sample minibatches: the update took 0.25 s of 0.72 s with 4
 iterations: 100000
 workers: 2
+rollout: chunked             # workers run the policy; one message per iteration
 plot_every: 20

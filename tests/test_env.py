@@ -1,0 +1,250 @@
+"""The batched LeepsEnv (env.py) on small flat configs: determinism, layouts, episode ends,
+rewards read from the simulated state, the curriculum, process workers and config errors."""
+import numpy as np
+import pytest
+
+from leeps_drake.config import load_config
+from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
+from leeps_drake.observations import (FACTOR, FACTOR_LAYOUT, PRIV, PRIV_LAYOUT, PROPRIO,
+                                      PROPRIO_LAYOUT, layout_size)
+from leeps_drake.robot import DEFAULT_Q, standing_positions
+from leeps_drake.vec_env import ProcessVecEnv
+
+DT = 0.02
+GROUPS = {"proprio", "priv", "scan", "apex", "factors", "history"}
+
+
+def small_config(num_envs=2, kinds=("flat",), seed=0) -> EnvConfig:
+    return EnvConfig(num_envs=num_envs, seed=seed, terrain_pool_size=8,
+                     curriculum=CurriculumConfig(kinds=list(kinds)))
+
+
+def place_base(env: LeepsEnv, i: int, xy, *, z: float = 0.28, yaw: float = 0.0,
+               quat_wxyz=None, v_base=(0.0,) * 6) -> None:
+    """Puts env i's base at (xy, z) with joints at the default pose; v_base = [w_WB, v_WB]."""
+    inst = env.instances[i]
+    q = standing_positions(inst.plant, inst.handles, [xy[0], xy[1], z], yaw)
+    if quat_wxyz is not None:
+        q[0:4] = quat_wxyz
+    v = np.zeros(inst.plant.num_velocities())
+    v[0:6] = v_base
+    inst.set_state(q, v)
+    env.q_full[i], env.v_full[i] = q, v
+
+
+def rollout(config: EnvConfig, steps: int, action_seed: int = 7):
+    env = LeepsEnv(config)
+    rng = np.random.default_rng(action_seed)
+    obs = [{k: v.copy() for k, v in env.reset().items()}]
+    rewards, dones = [], []
+    for k in range(steps):
+        if k == steps // 2:
+            env.t[0] = config.episode_length - DT  # env 0 times out and resets mid-rollout
+        o, r, d, _ = env.step(rng.uniform(-1.0, 1.0, size=(config.num_envs, 12)))
+        obs.append({k: v.copy() for k, v in o.items()})
+        rewards.append(r.copy())
+        dones.append(d.copy())
+    return obs, np.array(rewards), np.array(dones)
+
+
+def test_same_seed_same_rollout_different_seed_differs_and_all_finite():
+    cfg = small_config(kinds=("flat", "barrier"))
+    obs_a, rew_a, done_a = rollout(cfg, 100)
+    obs_b, rew_b, done_b = rollout(cfg, 100)
+    for oa, ob in zip(obs_a, obs_b):
+        for k in GROUPS:
+            np.testing.assert_array_equal(oa[k], ob[k], err_msg=k)
+    np.testing.assert_array_equal(rew_a, rew_b)
+    np.testing.assert_array_equal(done_a, done_b)
+    assert done_a[:, 0].sum() == 1
+    obs_c, rew_c, _ = rollout(small_config(kinds=("flat", "barrier"), seed=1), 100)
+    assert not np.array_equal(obs_a[0]["factors"], obs_c[0]["factors"])  # randomization
+    assert not np.array_equal(obs_a[-1]["proprio"], obs_c[-1]["proprio"])
+    assert not np.array_equal(rew_a, rew_c)
+    for o in obs_a:
+        for k in GROUPS:
+            assert np.all(np.isfinite(o[k])), k
+    assert np.all(np.isfinite(rew_a))
+
+
+def test_observation_shapes_and_documented_layouts():
+    cfg = small_config(num_envs=3)
+    env = LeepsEnv(cfg)
+    obs = env.reset()
+    n = cfg.num_envs
+    assert set(obs) == set(env.obs_sizes) == GROUPS
+    for k, size in env.obs_sizes.items():
+        assert obs[k].shape == (n, size) and obs[k].dtype == np.float32, k
+    assert env.obs_sizes["proprio"] == layout_size(PROPRIO_LAYOUT) == 46
+    assert env.obs_sizes["priv"] == layout_size(PRIV_LAYOUT) == 9
+    assert env.obs_sizes["factors"] == layout_size(FACTOR_LAYOUT) == 15
+    assert env.obs_sizes["history"] == cfg.history_length * 46
+    assert (env.obs_sizes["scan"], env.obs_sizes["apex"]) == (208, 27)
+
+    # The first observation of an upright robot spawned at rest above flat ground (top z = 0).
+    p, qi = env.q_full[:, 4:7], env._qi
+    pr, pv, fa = obs["proprio"], obs["priv"], obs["factors"]
+    np.testing.assert_allclose(pr[:, PROPRIO["gravity_b"]], [[0, 0, -1]] * n, atol=1e-6)
+    np.testing.assert_allclose(pr[:, PROPRIO["dof_pos"]], env.q_full[:, qi] - DEFAULT_Q,
+                               atol=1e-6)
+    np.testing.assert_array_equal(pr[:, PROPRIO["ang_vel_b"]], 0.0)
+    np.testing.assert_array_equal(pr[:, PROPRIO["last_action"]], 0.0)
+    np.testing.assert_allclose(np.linalg.norm(pr[:, PROPRIO["goal_dir_b"]], axis=1), 1.0,
+                               atol=1e-6)
+    d = np.linalg.norm(env.goal[:, :2] - p[:, :2], axis=1)
+    np.testing.assert_allclose(pr[:, PROPRIO["goal_dist"]].ravel(), d / 5.0, rtol=1e-6)
+    np.testing.assert_array_equal(pr[:, PROPRIO["time_left"]], 1.0)
+    np.testing.assert_array_equal(pv[:, PRIV["foot_contact"]], 0.0)
+    np.testing.assert_allclose(pv[:, PRIV["base_height"]].ravel(), cfg.scene.spawn_height,
+                               atol=1e-6)
+    np.testing.assert_allclose(pv[:, PRIV["goal_dz"]].ravel(), -cfg.scene.spawn_height,
+                               atol=1e-6)
+    np.testing.assert_allclose(fa[:, FACTOR["added_mass"]].ravel(), env.added_mass / 3.0,
+                               rtol=1e-6)
+    np.testing.assert_allclose(fa[:, FACTOR["motor_strength"]], env.motor_strength - 1.0,
+                               atol=1e-6)
+    np.testing.assert_allclose(obs["scan"], cfg.scene.spawn_height, atol=1e-6)  # flat course
+    np.testing.assert_array_equal(obs["apex"], cfg.scan.apex_max)  # open sky
+    hist = obs["history"].reshape(n, cfg.history_length, 46)
+    np.testing.assert_array_equal(hist, np.repeat(pr[:, None], cfg.history_length, axis=1))
+
+    first = pr.copy()
+    obs = env.step(np.zeros((n, 12)))[0]
+    hist = obs["history"].reshape(n, cfg.history_length, 46)
+    np.testing.assert_array_equal(hist[:, -1], obs["proprio"])  # oldest first
+    np.testing.assert_array_equal(hist[:, -2], first)
+    np.testing.assert_allclose(obs["proprio"][:, PROPRIO["time_left"]], 1.0 - DT / 8.0)
+
+
+def test_time_out_at_8_s_is_flagged_with_an_episode_summary():
+    env = LeepsEnv(small_config())
+    env.reset()
+    zero = np.zeros((2, 12))
+    for _ in range(399):
+        _, _, done, infos = env.step(zero)
+        assert not done.any()
+    _, _, done, infos = env.step(zero)
+    assert done.all() and infos["time_outs"].all()
+    ep = infos["episode"]
+    assert ep["length_s"] == pytest.approx(8.0)
+    assert ep["success"] == 0.0 and ep["traversed"] < 0.1  # stood near the start
+    assert ep["rew_termination"] == 0.0 and "success/flat" in ep
+    np.testing.assert_array_equal(env.t, 0.0)  # auto-reset
+
+
+def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
+    env = LeepsEnv(small_config())
+    env.reset()
+    for _ in range(5):
+        env.step(np.zeros((2, 12)))
+    env.curriculum.levels[0] = 2
+    place_base(env, 0, env.q_full[0, 4:6], z=0.3, quat_wxyz=[0.0, 1.0, 0.0, 0.0])  # roll = pi
+    _, r, done, infos = env.step(np.zeros((2, 12)))
+    assert done[0] and not infos["time_outs"][0]
+    assert not done[1]
+    assert infos["episode"]["rew_termination"] == -10.0  # once, not * dt
+    assert r[0] < -9.9
+    assert env.curriculum.levels[0] == 1  # a failure demotes
+
+
+def test_walking_toward_goal_earns_more_exploration_than_standing_or_walking_away():
+    env = LeepsEnv(small_config(num_envs=3))
+    env.reset()
+    for _ in range(25):  # settle on the ground
+        env.step(np.zeros((3, 12)))
+    expl, stall = env.episode_sums["exploration"], env.episode_sums["stall"]
+    e0, s0 = expl.copy(), stall.copy()
+    for _ in range(5):
+        for i, speed in enumerate((0.5, 0.0, -0.5)):  # toward, still, away [m/s]
+            d = env.goal[i, :2] - env.q_full[i, 4:6]
+            v = speed * d / np.linalg.norm(d)
+            place_base(env, i, env.q_full[i, 4:6], z=env.q_full[i, 6],
+                       v_base=[0, 0, 0, v[0], v[1], 0.0])
+        env.step(np.zeros((3, 12)))
+    gain, stalled = expl - e0, stall - s0
+    assert gain[0] > gain[1] > gain[2]
+    assert gain[0] == pytest.approx(5 * DT, rel=0.02)  # cosine ~1 at weight 1
+    assert gain[2] == pytest.approx(-5 * DT, rel=0.02)
+    # The cosine ignores speed, so the still robot's few mm/s creep also scores; the stall
+    # penalty is what separates it from walking.
+    np.testing.assert_allclose(stalled, [0.0, -5 * DT, 0.0])
+
+
+def test_standing_on_the_target_after_task_start_earns_the_max_task_rate():
+    cfg = small_config()
+    env = LeepsEnv(cfg)
+    env.reset()
+    env.t[:] = [6.5, 3.0]  # after and before T_task
+    for i in range(2):
+        place_base(env, i, env.goal[i, :2])
+    task = env.episode_sums["task"]
+    before = task.copy()
+    env.step(np.zeros((2, 12)))
+    gained = task - before
+    max_per_step = cfg.rewards["task"] * DT / (cfg.episode_length - cfg.task_start)
+    assert gained[0] == pytest.approx(max_per_step, rel=0.01)
+    assert gained[1] == 0.0
+
+
+def test_traversal_past_60_percent_promotes_the_terrain_level():
+    env = LeepsEnv(small_config(num_envs=3))
+    env.reset()
+    assert np.all(env.curriculum.levels == 0)
+    env.t[:] = 8.0 - DT  # the next step times out
+    line = env.goal[0, :2] - env.start_xy[0]
+    place_base(env, 0, env.start_xy[0] + 0.75 * line)  # 75 % of the course
+    place_base(env, 1, env.goal[1, :2])  # at the target
+    _, _, done, infos = env.step(np.zeros((3, 12)))  # env 2 stays at its start
+    assert done.all() and infos["time_outs"].all()
+    np.testing.assert_array_equal(env.curriculum.levels, [1, 1, 0])
+    ep = infos["episode"]
+    assert ep["success"] == pytest.approx(1 / 3)
+    assert ep["traversed"] == pytest.approx((0.75 + 1.0) / 3, abs=0.03)
+    assert env.tiles[0].difficulty == pytest.approx(1 / 9)  # a new tile at the new level
+    assert env.tiles[2].difficulty == 0.0
+
+
+def test_process_workers_match_in_process_envs():
+    cfg = small_config()
+    vec = ProcessVecEnv(cfg, num_workers=2)
+    try:
+        singles = [LeepsEnv(small_config(num_envs=1), env_ids=[k]) for k in range(2)]
+        obs = vec.reset()
+        ref = [e.reset() for e in singles]
+        assert vec.obs_sizes == singles[0].obs_sizes
+        rng = np.random.default_rng(3)
+        for step in range(20):
+            for k in GROUPS:
+                assert obs[k].shape == (2, vec.obs_sizes[k])
+                np.testing.assert_array_equal(obs[k], np.vstack([o[k] for o in ref]),
+                                              err_msg=f"{k} at step {step}")
+            a = rng.uniform(-1.0, 1.0, size=(2, 12))
+            obs, r, done, infos = vec.step(a)
+            out = [e.step(a[k:k + 1]) for k, e in enumerate(singles)]
+            ref = [o[0] for o in out]
+            np.testing.assert_array_equal(r, np.concatenate([o[1] for o in out]))
+            np.testing.assert_array_equal(done, np.concatenate([o[2] for o in out]))
+    finally:
+        vec.close()
+
+
+@pytest.mark.parametrize("overrides, culprit", [
+    ("rewards: {bogus: 1.0}", "bogus"),
+    ("curriculum: {kinds: [flat, lava]}", "lava"),
+    ("scene: {physics: {time_stepp: 0.01}}", "time_stepp"),
+])
+def test_bad_config_fails_with_one_clear_line(overrides, culprit):
+    with pytest.raises(ValueError) as e:
+        load_config(EnvConfig, None, overrides)
+    msg = str(e.value)
+    assert culprit in msg and "\n" not in msg
+
+
+def test_bad_config_file_and_direct_construction_fail_early(tmp_path):
+    path = tmp_path / "env.yaml"
+    path.write_text("num_envs: 2\ncurriculum:\n  kindz: [flat]\n")
+    with pytest.raises(ValueError, match=f"bad config in {path}.*kindz"):
+        load_config(EnvConfig, path)
+    # An unknown kind fails at construction, not when an env of its block first resets.
+    with pytest.raises(ValueError, match="unknown terrain kind.*lava.*known: flat"):
+        LeepsEnv(small_config(num_envs=1, kinds=("flat", "lava")))

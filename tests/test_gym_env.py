@@ -1,0 +1,117 @@
+"""LeepsGymEnv (gym_env.py): Gymnasium reset/step/spaces and gymnasium's own env checker."""
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from leeps_drake import gym_env  # noqa: E402
+from leeps_drake.env import CurriculumConfig, EnvConfig  # noqa: E402
+from leeps_drake.gym_env import LeepsGymEnv  # noqa: E402
+from leeps_drake.robot import standing_positions  # noqa: E402
+
+DEFAULT_GROUPS = ("proprio", "priv", "scan", "apex", "factors")
+
+
+def make(**kw) -> LeepsGymEnv:
+    cfg = EnvConfig(num_envs=8, terrain_pool_size=8, curriculum=CurriculumConfig(kinds=["flat"]))
+    return LeepsGymEnv(cfg, **kw)
+
+
+def test_spaces_reset_and_step():
+    env = make()
+    assert env.env.num_envs == 1  # num_envs is replaced, not the caller's 8
+    assert isinstance(env.observation_space, gym.spaces.Dict)
+    assert tuple(env.observation_space.keys()) == DEFAULT_GROUPS
+    assert env.action_space.shape == (12,)
+    np.testing.assert_array_equal(env.action_space.high, 4.8)
+    np.testing.assert_array_equal(env.action_space.low, -4.8)
+    obs, info = env.reset(seed=3)
+    assert info == {}
+    assert set(obs) == set(DEFAULT_GROUPS)
+    for g in DEFAULT_GROUPS:
+        assert obs[g].shape == (env.env.obs_sizes[g],) and obs[g].dtype == np.float32
+    assert obs in env.observation_space
+    obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert obs2 in env.observation_space
+    assert isinstance(reward, float) and np.isfinite(reward)
+    assert terminated is False and truncated is False
+    assert info == {"episode": {}}
+    assert not np.shares_memory(obs["proprio"], obs2["proprio"])
+
+
+def test_seeded_reset_is_deterministic_and_seeds_differ():
+    env = make()
+    a, _ = env.reset(seed=5)
+    env.step(np.ones(12, np.float32))
+    b, _ = env.reset(seed=5)
+    c, _ = env.reset(seed=6)
+    for g in DEFAULT_GROUPS:
+        np.testing.assert_array_equal(a[g], b[g])
+    assert not np.array_equal(a["factors"], c["factors"])
+    d, _ = env.reset()  # unseeded: continues the rng, a new randomization
+    assert not np.array_equal(c["factors"], d["factors"])
+
+
+def test_flatten_and_obs_groups():
+    env = make(obs_groups=("proprio", "history"), flatten=True)
+    obs, _ = env.reset(seed=0)
+    sizes = env.env.obs_sizes
+    assert isinstance(env.observation_space, gym.spaces.Box)
+    assert obs.shape == env.observation_space.shape == (sizes["proprio"] + sizes["history"],)
+    assert obs in env.observation_space
+    np.testing.assert_array_equal(obs[:sizes["proprio"]], obs[-sizes["proprio"]:])  # history
+    with pytest.raises(ValueError, match="unknown observation group.*depth.*known: proprio"):
+        make(obs_groups=("proprio", "depth"))
+
+
+def test_time_out_is_truncated_and_waits_for_reset():
+    env = make()
+    env.reset(seed=0)
+    for _ in range(399):
+        _, _, terminated, truncated, info = env.step(np.zeros(12))
+        assert not (terminated or truncated)
+    obs, _, terminated, truncated, info = env.step(np.zeros(12))
+    assert truncated and not terminated
+    assert info["episode"]["success"] == 0.0 and "traversed" in info["episode"]
+    assert obs["proprio"][-1] == 0.0  # time_left of the last observation, not a fresh episode
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(12))
+    obs, _ = env.reset()
+    assert obs["proprio"][-1] == 1.0
+
+
+def test_fall_is_terminated_not_truncated():
+    env = make()
+    env.reset(seed=0)
+    inner = env.env
+    inst = inner.instances[0]
+    q = standing_positions(inst.plant, inst.handles, [0.0, 0.0, 0.3])
+    q[0:4] = [0.0, 1.0, 0.0, 0.0]  # upside down
+    inst.set_state(q, np.zeros(inst.plant.num_velocities()))
+    inner.q_full[0] = q
+    _, reward, terminated, truncated, info = env.step(np.zeros(12))
+    assert terminated and not truncated
+    assert info["episode"]["rew_termination"] == -10.0
+    assert reward < -9.9
+
+
+@pytest.mark.parametrize("flatten", [False, True])
+def test_gymnasium_env_checker_passes(flatten):
+    env = make(flatten=flatten)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # No render modes, and no registered spec to make them from.
+        check_env(env, skip_render_check=True)
+    messages = [str(w.message) for w in caught]
+    # The one remark: the action box is +-action_clip (4.8), not the [-1, 1] it recommends.
+    assert all("symmetric and normalized" in m for m in messages), messages
+
+
+def test_missing_gymnasium_raises_an_install_hint(monkeypatch):
+    monkeypatch.setattr(gym_env, "gym", None)
+    with pytest.raises(ImportError, match="pip install gymnasium"):
+        LeepsGymEnv()

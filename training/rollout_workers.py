@@ -1,0 +1,202 @@
+"""Rollout workers that run the policy themselves and return whole rollout chunks.
+
+Each worker process builds its own env from a picklable factory (Drake Diagrams cannot be
+pickled) and a copy of the teacher's networks. Once per iteration the learner sends the network
+weights and the frozen normalizer statistics; every worker then steps its envs for
+`num_steps_per_env` steps with no per-step round trip to the learner and leaves the chunk in
+shared memory: normalized observations, actions, log-probs, values, Gaussian means/stds, the
+actor-input overrides, rewards (time-out bootstrap included), dones, the raw observations (for
+the normalizer statistics) and the values of the last observation. The learner copies the chunk
+into its RolloutStorage and runs PPO while the workers wait. A Ray or cluster backend implements
+the same `collect` / `curriculum_state` / `load_curriculum_state` / `close` methods.
+"""
+import multiprocessing as mp
+from multiprocessing import shared_memory
+
+import numpy as np
+import torch
+
+
+def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
+    s = {}
+    for g, k in obs_sizes.items():
+        s[f"obs/{g}"] = ((T, n, k), np.float32)
+        s[f"raw/{g}"] = ((T, n, k), np.float32)
+    for g, k in override_sizes.items():
+        s[f"ovr/{g}"] = ((T, n, k), np.float32)
+    s.update({"actions": ((T, n, A), np.float32), "log_probs": ((T, n), np.float32),
+              "values": ((T, n), np.float32), "means": ((T, n, A), np.float32),
+              "stds": ((T, n, A), np.float32), "rewards": ((T, n), np.float32),
+              "raw_rewards": ((T, n), np.float32), "dones": ((T, n), np.bool_),
+              "last_values": ((n,), np.float32)})
+    return s
+
+
+class _Block:
+    """Named numpy arrays in one SharedMemory block (created here, or attached by name)."""
+
+    def __init__(self, specs, name=None):
+        sizes = {k: int(np.prod(sh)) * np.dtype(d).itemsize for k, (sh, d) in specs.items()}
+        self.shm = (shared_memory.SharedMemory(create=True, size=sum(sizes.values()))
+                    if name is None else shared_memory.SharedMemory(name=name))
+        self.a, off = {}, 0
+        for k, (shape, dtype) in specs.items():
+            self.a[k] = np.ndarray(shape, dtype=dtype, buffer=self.shm.buf, offset=off)
+            off += sizes[k]
+
+
+def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args):
+    torch.set_num_threads(1)
+    from training.normalizer import ObservationNormalizer
+    from training.ppo import PPO
+    from training.teacher import build_teacher, required_groups
+    env = env_factory(*env_args)
+    cfg = teacher_cfg
+    ac, est, adapt = build_teacher(env.obs_sizes, env.num_actions, cfg.policy, cfg.estimator,
+                                   cfg.adaptation, cfg.ppo.roa.enabled)
+    ppo = PPO(ac, cfg.ppo, estimator=est, adaptation=adapt)
+    groups = required_groups(ac, est, adapt)
+    sizes = {g: env.obs_sizes[g] for g in groups}
+    normalizer = ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)
+    block = _Block(_chunk_specs(*specs_args), name=shm_name)
+    a = block.a
+    n = env.num_envs
+    obs_np = {g: np.zeros((n, s), np.float32) for g, s in sizes.items()}
+    obs_t = {g: torch.from_numpy(x) for g, x in obs_np.items()}
+    raw = env.reset()
+    gamma = cfg.ppo.gamma
+    try:
+        while True:
+            cmd, payload = conn.recv()
+            if cmd == "collect":
+                weights, norm_state, iteration, T = payload
+                ac.load_state_dict(weights["actor_critic"])
+                if est is not None:
+                    est.load_state_dict(weights["estimator"])
+                if adapt is not None:
+                    adapt.load_state_dict(weights["adaptation"])
+                if norm_state is not None:
+                    normalizer.load_state_dict(norm_state)
+                infos_per_step = []
+                with torch.inference_mode():
+                    for t in range(T):
+                        for g in groups:
+                            a[f"raw/{g}"][t] = raw[g]
+                        if norm_state is not None:
+                            normalizer.normalize({g: raw[g] for g in groups}, out=obs_np)
+                        else:
+                            for g in groups:
+                                np.copyto(obs_np[g], raw[g])
+                        for g in groups:
+                            a[f"obs/{g}"][t] = obs_np[g]
+                        actions, logp, mean, std, values, ovr = ppo.act(obs_t, iteration)
+                        raw, rew, done, info = env.step(actions.numpy())
+                        to = np.asarray(info.get("time_outs", np.zeros(n, bool)))
+                        v = values.numpy()
+                        a["actions"][t] = actions.numpy()
+                        a["log_probs"][t] = logp.numpy()
+                        a["values"][t] = v
+                        a["means"][t] = mean.numpy()
+                        a["stds"][t] = std.numpy()
+                        a["raw_rewards"][t] = rew
+                        a["rewards"][t] = rew + gamma * v * to
+                        a["dones"][t] = done
+                        for k, x in ovr.items():
+                            a[f"ovr/{k}"][t] = x.numpy()
+                        infos_per_step.append((info.get("episode", {}), int(done.sum()),
+                                               info.get("log", {})))
+                    if norm_state is not None:
+                        normalizer.normalize({g: raw[g] for g in groups}, out=obs_np)
+                    else:
+                        for g in groups:
+                            np.copyto(obs_np[g], raw[g])
+                    a["last_values"][:] = ac.value(obs_t).numpy()
+                conn.send((infos_per_step, sorted(ovr)))
+            elif cmd == "curriculum":
+                conn.send(env.curriculum.state_dict())
+            elif cmd == "load_curriculum":
+                env.curriculum.load_state_dict(payload)
+                conn.send(None)
+            elif cmd == "timing":
+                conn.send(dict(getattr(env, "timing", {}),
+                               solver_failures=getattr(env, "solver_failures", 0)))
+            elif cmd == "close":
+                break
+    finally:
+        del a, block
+        conn.close()
+
+
+class ChunkedRolloutWorkers:
+    """`num_workers` processes, each holding `env_factory(num_envs_k, env_ids_k)`."""
+
+    def __init__(self, env_factory, num_envs: int, num_workers: int, teacher_cfg, obs_sizes,
+                 num_actions: int, override_sizes: dict[str, int], groups):
+        self.num_envs, self.num_actions = num_envs, num_actions
+        self.obs_sizes = dict(obs_sizes)
+        self.T = teacher_cfg.ppo.num_steps_per_env
+        self.groups = list(groups)
+        sizes = {g: self.obs_sizes[g] for g in self.groups}
+        self.parts = [p for p in np.array_split(np.arange(num_envs), num_workers) if len(p)]
+        ctx = mp.get_context("spawn")
+        self._blocks, self._conns, self._procs = [], [], []
+        for ids in self.parts:
+            specs_args = (self.T, len(ids), sizes, override_sizes, num_actions)
+            block = _Block(_chunk_specs(*specs_args))
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_worker_main, args=(
+                child, env_factory, (len(ids), ids), teacher_cfg, block.shm.name, specs_args),
+                daemon=True)
+            p.start()
+            self._blocks.append(block)
+            self._conns.append(parent)
+            self._procs.append(p)
+
+    def collect(self, weights, normalizer_state, iteration: int):
+        """Runs one chunk on every worker; returns (per-step merged infos, override names)."""
+        for c in self._conns:
+            c.send(("collect", (weights, normalizer_state, iteration, self.T)))
+        replies = [c.recv() for c in self._conns]
+        steps = []
+        for t in range(self.T):
+            episode, counts, log = {}, {}, {}
+            for infos, _ in replies:
+                ep, k, lg = infos[t]
+                for name, v in ep.items():
+                    episode[name] = episode.get(name, 0.0) + v * k
+                    counts[name] = counts.get(name, 0) + k
+                log.update(lg)
+            steps.append({"episode": {k: v / counts[k] for k, v in episode.items()
+                                      if counts[k] > 0}, "log": log})
+        return steps, replies[0][1]
+
+    def chunk(self, key: str) -> np.ndarray:
+        """One chunk array over all workers, envs concatenated on axis 1 (axis 0 if 1-D)."""
+        arrays = [b.a[key] for b in self._blocks]
+        return np.concatenate(arrays, axis=1 if arrays[0].ndim > 1 else 0)
+
+    def curriculum_state(self):
+        for c in self._conns:
+            c.send(("curriculum", None))
+        return [c.recv() for c in self._conns]
+
+    def load_curriculum_state(self, states) -> None:
+        if len(states) != len(self._conns):
+            raise ValueError(f"checkpoint holds {len(states)} curriculum parts; this run has "
+                             f"{len(self._conns)} workers (resume with the same --workers)")
+        for c, s in zip(self._conns, states):
+            c.send(("load_curriculum", s))
+        for c in self._conns:
+            c.recv()
+
+    def close(self) -> None:
+        for c in self._conns:
+            try:
+                c.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=5)
+        for b in self._blocks:
+            b.shm.close()
+            b.shm.unlink()
