@@ -65,6 +65,8 @@ class CurriculumConfig:
     num_levels: int = 10
     max_init_level: int = 0  # paper: robots start at the easiest level
     tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
+    # >= 0: every tile at this difficulty and no level changes (evaluation); < 0: curriculum.
+    eval_difficulty: float = -1.0
 
     def validate(self):
         # An unknown kind would otherwise surface only when an env of that block first resets
@@ -202,6 +204,7 @@ class LeepsEnv:
         t3 = time.perf_counter()
         if len(ended):
             infos["episode"] = self._finish_episodes(ended, time_out)
+            infos["log"] = self.curriculum_log()
             self._reset_envs(ended)
         t4 = time.perf_counter()
         self._observe(done)
@@ -283,7 +286,8 @@ class LeepsEnv:
                          for k, i in enumerate(ended)])
         failed = ~time_out[ended]
         kinds = [self.curriculum.kind_of(i) for i in ended]
-        self.curriculum.update(ended, frac, failed)
+        if self.cfg.curriculum.eval_difficulty < 0:
+            self.curriculum.update(ended, frac, failed)
         info = {f"rew_{k}": float(np.mean(v[ended])) for k, v in self.episode_sums.items()}
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))
@@ -295,12 +299,25 @@ class LeepsEnv:
             v[ended] = 0.0
         return info
 
+    def curriculum_log(self) -> dict[str, float]:
+        """Mean and highest level per terrain kind, for logging."""
+        c = self.curriculum
+        out = {}
+        for k, kind in enumerate(c.kinds):
+            levels = c.levels[c.kind_index == k]
+            if len(levels):
+                out[f"level/{kind}"] = float(levels.mean())
+                out[f"max_level/{kind}"] = float(levels.max())
+        return out
+
     def _reset_envs(self, ids) -> None:
         cfg, rc, rng = self.cfg, self.cfg.randomization, self.rng
         for i in ids:
             inst = self.instances[i]
             kind, difficulty = self.curriculum.assignment(i)
             level = self.curriculum.levels[i]
+            if cfg.curriculum.eval_difficulty >= 0:
+                difficulty = cfg.curriculum.eval_difficulty
             refresh = (self.tiles[i] is None or self.tiles[i].kind != kind
                        or self._tile_level[i] != level
                        or self._episodes_on_tile[i] >= cfg.curriculum.tile_refresh_episodes)

@@ -93,7 +93,7 @@ class LeepsGymEnv(_Base):
                               "(or pip install leeps_drake[gym])")
         unknown = [g for g in obs_groups if g not in OBS_GROUPS]
         if unknown or not obs_groups:
-            raise ValueError(f"unknown observation group(s) {unknown}; known: "
+            raise ValueError(f"unknown observation group(s) {unknown} (or none given); known: "
                              f"{', '.join(OBS_GROUPS)}")
         self._config = dataclasses.replace(config or EnvConfig(), num_envs=1)
         self.obs_groups = tuple(obs_groups)
@@ -117,7 +117,8 @@ class LeepsGymEnv(_Base):
         self._needs_reset = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """A new episode. A seed rebuilds the env (rng, curriculum, tiles) from that seed."""
+        """A new episode. A seed rebuilds the env (rng, curriculum, tiles) from that seed, so the
+        same seed gives the same episode; without one the env's rng runs on. options: unused."""
         super().reset(seed=seed)
         if seed is not None:
             self.env = _WaitForResetEnv(dataclasses.replace(self._config, seed=int(seed)))

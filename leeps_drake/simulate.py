@@ -73,6 +73,10 @@ def run(args) -> dict:
         depth_cfg = DepthCameraConfig()
     scene = build_scene(config, meshcat=meshcat, scan_config=scan_cfg, depth_config=depth_cfg,
                         policy=policy_ckpt, show_scans=args.show_scans)
+    if meshcat is not None:
+        # Look at the course from behind and to the side of the start.
+        tx = 0.5 * (scene.tile.start_xyz_yaw[0] + scene.tile.target[0])
+        meshcat.SetCameraPose(np.array([tx - 3.5, -4.0, 2.5]), np.array([tx, 0.0, 0.0]))
     sim = Simulator(scene.diagram)
     ctx = sim.get_mutable_context()
     scene.set_start(ctx)

@@ -113,6 +113,7 @@ class ProcessVecEnv:
     num_actions = 12
 
     def __init__(self, config: EnvConfig, num_workers: int):
+        config.validate()  # here, not first inside a worker
         self.num_envs = config.num_envs
         self.parts = split_envs(config.num_envs, num_workers)
         probe = dataclasses.replace(config, num_envs=1)

@@ -82,7 +82,8 @@ def test_observation_shapes_and_documented_layouts():
     assert (env.obs_sizes["scan"], env.obs_sizes["apex"]) == (208, 27)
 
     # The first observation of an upright robot spawned at rest above flat ground (top z = 0).
-    p, qi = env.q_full[:, 4:7], env._qi
+    inst = env.instances[0]
+    p, qi = env.q_full[:, 4:7], inst.handles.q_indices(inst.plant)
     pr, pv, fa = obs["proprio"], obs["priv"], obs["factors"]
     np.testing.assert_allclose(pr[:, PROPRIO["gravity_b"]], [[0, 0, -1]] * n, atol=1e-6)
     np.testing.assert_allclose(pr[:, PROPRIO["dof_pos"]], env.q_full[:, qi] - DEFAULT_Q,

@@ -25,10 +25,10 @@ def test_spaces_reset_and_step():
     env = make()
     assert env.env.num_envs == 1  # num_envs is replaced, not the caller's 8
     assert isinstance(env.observation_space, gym.spaces.Dict)
-    assert tuple(env.observation_space.keys()) == DEFAULT_GROUPS
+    assert set(env.observation_space.keys()) == set(DEFAULT_GROUPS)  # gymnasium sorts keys
     assert env.action_space.shape == (12,)
-    np.testing.assert_array_equal(env.action_space.high, 4.8)
-    np.testing.assert_array_equal(env.action_space.low, -4.8)
+    np.testing.assert_array_equal(env.action_space.high, np.float32(4.8))  # pd.action_clip
+    np.testing.assert_array_equal(env.action_space.low, np.float32(-4.8))
     obs, info = env.reset(seed=3)
     assert info == {}
     assert set(obs) == set(DEFAULT_GROUPS)
@@ -77,7 +77,8 @@ def test_time_out_is_truncated_and_waits_for_reset():
     obs, _, terminated, truncated, info = env.step(np.zeros(12))
     assert truncated and not terminated
     assert info["episode"]["success"] == 0.0 and "traversed" in info["episode"]
-    assert obs["proprio"][-1] == 0.0  # time_left of the last observation, not a fresh episode
+    # time_left of the episode's last observation, not of a fresh episode
+    assert obs["proprio"][-1] == pytest.approx(0.0, abs=1e-9)
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(np.zeros(12))
     obs, _ = env.reset()

@@ -159,15 +159,22 @@ class ChunkedRolloutWorkers:
         replies = [c.recv() for c in self._conns]
         steps = []
         for t in range(self.T):
-            episode, counts, log = {}, {}, {}
+            episode, counts, log, log_n = {}, {}, {}, {}
             for infos, _ in replies:
                 ep, k, lg = infos[t]
                 for name, v in ep.items():
                     episode[name] = episode.get(name, 0.0) + v * k
                     counts[name] = counts.get(name, 0) + k
-                log.update(lg)
+                for name, v in lg.items():  # "max_level/*" keeps the max, the rest average
+                    if name.startswith("max_"):
+                        log[name] = max(log.get(name, -np.inf), v)
+                        log_n[name] = 1
+                    else:
+                        log[name] = log.get(name, 0.0) + v
+                        log_n[name] = log_n.get(name, 0) + 1
             steps.append({"episode": {k: v / counts[k] for k, v in episode.items()
-                                      if counts[k] > 0}, "log": log})
+                                      if counts[k] > 0},
+                          "log": {k: v / log_n[k] for k, v in log.items()}})
         return steps, replies[0][1]
 
     def chunk(self, key: str) -> np.ndarray:

@@ -71,8 +71,8 @@
       <inertia ixx="0.002997972" ixy="0.0" ixz="-0.000141163" iyy="0.003014022" iyz="0.0" izz="3.2426e-05"/>
     </inertial>
     <collision name="FL_calf_collision_0">
-      <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
-      <geometry><box size="0.2 0.016 0.016"/></geometry>
+      <origin xyz="0 0 -0.08" rpy="0 1.57079633 0"/>
+      <geometry><box size="0.16 0.016 0.016"/></geometry>
     </collision>
     <visual name="FL_calf_visual_0">
       <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
@@ -175,8 +175,8 @@
       <inertia ixx="0.002997972" ixy="0.0" ixz="-0.000141163" iyy="0.003014022" iyz="0.0" izz="3.2426e-05"/>
     </inertial>
     <collision name="FR_calf_collision_0">
-      <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
-      <geometry><box size="0.2 0.016 0.016"/></geometry>
+      <origin xyz="0 0 -0.08" rpy="0 1.57079633 0"/>
+      <geometry><box size="0.16 0.016 0.016"/></geometry>
     </collision>
     <visual name="FR_calf_visual_0">
       <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
@@ -279,8 +279,8 @@
       <inertia ixx="0.002997972" ixy="0.0" ixz="-0.000141163" iyy="0.003014022" iyz="0.0" izz="3.2426e-05"/>
     </inertial>
     <collision name="RL_calf_collision_0">
-      <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
-      <geometry><box size="0.2 0.016 0.016"/></geometry>
+      <origin xyz="0 0 -0.08" rpy="0 1.57079633 0"/>
+      <geometry><box size="0.16 0.016 0.016"/></geometry>
     </collision>
     <visual name="RL_calf_visual_0">
       <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
@@ -383,8 +383,8 @@
       <inertia ixx="0.002997972" ixy="0.0" ixz="-0.000141163" iyy="0.003014022" iyz="0.0" izz="3.2426e-05"/>
     </inertial>
     <collision name="RR_calf_collision_0">
-      <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>
-      <geometry><box size="0.2 0.016 0.016"/></geometry>
+      <origin xyz="0 0 -0.08" rpy="0 1.57079633 0"/>
+      <geometry><box size="0.16 0.016 0.016"/></geometry>
     </collision>
     <visual name="RR_calf_visual_0">
       <origin xyz="0 0 -0.1" rpy="0 1.57079633 0"/>

@@ -49,6 +49,23 @@ def _shape_block(tag, shape, name, material=None) -> str:
             f'      <geometry>{_geometry(shape)}</geometry>{mat}\n    </{tag}>\n')
 
 
+CALF_COLLISION_GAP = 0.04  # [m] the calf box stops this far above the foot centre
+
+
+def _shortened_calf(box) -> dict:
+    """legged_gym's calf box (0.2 m, ending at the foot centre) shortened at its foot end.
+
+    At dt = 0.02 SAP lets a standing foot sink ~15 mm, so the full-length box's corner touched
+    the ground on every standing step (collision penalty, extra contacts); the 2 cm foot sphere
+    is what should touch.
+    """
+    size = list(box["size"])
+    size[0] -= CALF_COLLISION_GAP  # the box's x runs along the calf (rotated by pi/2 about y)
+    xyz = list(box["origin_xyz"])
+    xyz[2] += CALF_COLLISION_GAP / 2
+    return dict(box, size=size, origin_xyz=xyz)
+
+
 def _link(name, inertial_src, collisions, visuals) -> str:
     body = _inertial(inertial_src)
     for k, c in enumerate(collisions):
@@ -102,7 +119,7 @@ def make_urdf(params: dict) -> str:
                          [(c, "leg") for c in thigh["collision"]]))
         out.append(_joint(p["thigh"]["joint"]))
         calf = p["calf"]["link"]
-        out.append(_link(calf["name"], calf, calf["collision"],
+        out.append(_link(calf["name"], calf, [_shortened_calf(c) for c in calf["collision"]],
                          [(c, "leg") for c in calf["collision"]]))
         out.append(_joint(p["calf"]["joint"]))
         foot = p["foot"]["link"]

@@ -1,0 +1,215 @@
+"""Policy steps/s of the training env against the bare plant; 2-process scaling; RSS per env.
+
+    python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
+
+"env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
+random actions U(-1, 1), auto-resets), or ProcessVecEnv with the N envs split over 2 worker
+processes. "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
+(terrain.drake_geometry.add_tile_geometry) and the same physics time step; its desired-state port
+is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
+targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
+either. All are measured in this run, interleaved, after a warm-up; medians over repeats.
+
+Goals: env >= 0.85x bare per core; 2 processes >= 1.8x bare (one core). Printed beside them: the
+machine's own 2-core scaling on a pure-Python busy loop (1 vs 2 processes, >= 1 s each), the
+ceiling for the second ratio. RSS per env (goal <= 20 MB): process RSS before/after building and
+resetting N envs, in a fresh process. --quick runs tiny counts as a smoke check; its figures
+mean nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import multiprocessing as mp
+import re
+import time
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
+from leeps_drake.robot import add_a1, standing_positions
+from leeps_drake.systems.pd_controller import joint_targets
+from leeps_drake.terrain.drake_geometry import add_tile_geometry
+from leeps_drake.terrain.generators import make_tile
+from leeps_drake.vec_env import ProcessVecEnv
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        return int(re.search(r"VmRSS:\s+(\d+)", f.read()).group(1)) / 1024.0
+
+
+class BarePlant:
+    """The A1 and the tile in a bare MultibodyPlant diagram, stepped one control period at a
+    time with fresh random joint targets."""
+
+    def __init__(self, config: EnvConfig, kind: str, seed: int = 0):
+        sc = config.scene
+        tile = make_tile(kind, 0.0, np.random.default_rng(seed))
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
+            time_step=sc.physics.time_step,
+            discrete_contact_approximation=sc.physics.discrete_contact_approximation), builder)
+        h = add_a1(plant, kp=sc.pd.kp, kd=sc.pd.kd)
+        add_tile_geometry(plant, tile, friction=sc.physics.friction)
+        plant.Finalize()
+        self.sim = Simulator(builder.Build())
+        self.ctx = self.sim.get_mutable_context()
+        pc = plant.GetMyMutableContextFromRoot(self.ctx)
+        x, y, z, yaw = tile.start_xyz_yaw
+        plant.SetPositions(pc, standing_positions(plant, h, [x, y, z + sc.spawn_height], yaw))
+        self._x_des = np.zeros(24)
+        self._x_des[:12] = joint_targets(np.zeros(12), sc.pd)
+        self._port = plant.get_desired_state_input_port(h.model).FixValue(pc, self._x_des)
+        self._pd, self._dt = sc.pd, config.control_dt
+        self._rng = np.random.default_rng(seed)
+        self.sim.Initialize()
+
+    def step(self) -> None:
+        self._x_des[:12] = joint_targets(self._rng.uniform(-1.0, 1.0, 12), self._pd)
+        self._port.GetMutableData().set_value(self._x_des)
+        self.sim.AdvanceTo(self.ctx.get_time() + self._dt)
+
+
+def timed(step, steps: int) -> float:
+    """Wall seconds of `steps` calls of step()."""
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return time.perf_counter() - t0
+
+
+def env_stepper(env, num_envs: int, seed: int = 1):
+    rng = np.random.default_rng(seed)
+
+    def step():
+        env.step(rng.uniform(-1.0, 1.0, size=(num_envs, 12)).astype(np.float32))
+    return step
+
+
+# --- machine scaling and memory, each in fresh processes ---------------------------------------
+def _busy(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i % 7
+    return s
+
+
+def _busy_child(count: int, ready, go, out) -> None:
+    ready.put(True)
+    go.wait()
+    t0 = time.perf_counter()
+    _busy(count)
+    out.put(time.perf_counter() - t0)
+
+
+def _busy_wall(ctx, count: int, procs: int) -> float:
+    """Wall seconds until the last of `procs` processes finishes the loop, started together
+    (process start-up and imports are not timed)."""
+    ready, go, out = ctx.Queue(), ctx.Event(), ctx.Queue()
+    ps = [ctx.Process(target=_busy_child, args=(count, ready, go, out)) for _ in range(procs)]
+    for p in ps:
+        p.start()
+    for _ in ps:
+        ready.get()
+    go.set()
+    walls = [out.get() for _ in ps]
+    for p in ps:
+        p.join()
+    return max(walls)
+
+
+def busy_loop_scaling(ctx, seconds: float) -> tuple[float, float]:
+    """(1-process wall [s], throughput of 2 processes / 1 process) of a pure-Python loop."""
+    t0 = time.perf_counter()
+    _busy(200_000)
+    count = int(200_000 * seconds / max(time.perf_counter() - t0, 1e-6))
+    one = _busy_wall(ctx, count, 1)
+    two = _busy_wall(ctx, count, 2)
+    return one, 2.0 * one / two
+
+
+def _rss_child(conn, config: EnvConfig) -> None:
+    before = rss_mb()
+    env = LeepsEnv(config)
+    env.reset()
+    env.step(np.zeros((config.num_envs, 12)))
+    conn.send((before, rss_mb()))
+    conn.close()
+
+
+def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
+    """(RSS before [MB], MB per env) of building and resetting config.num_envs envs."""
+    parent, child = ctx.Pipe()
+    p = ctx.Process(target=_rss_child, args=(child, config))
+    p.start()
+    before, after = parent.recv()
+    p.join()
+    return before, (after - before) / config.num_envs
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny counts: a smoke check only")
+    ap.add_argument("--steps", type=int, default=200, help="policy steps per timed chunk")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--kind", default="flat", help="terrain kind of every env and the bare plant")
+    ap.add_argument("--envs", type=int, nargs="+", default=[16, 64])
+    ap.add_argument("--busy-seconds", type=float, default=1.5)
+    args = ap.parse_args()
+    if args.quick:
+        args.steps, args.repeats, args.envs, args.busy_seconds = 5, 1, [2, 4], 0.2
+    warmup = max(args.steps // 4, 2)
+    ctx = mp.get_context("spawn")
+    base = EnvConfig(curriculum=CurriculumConfig(kinds=[args.kind]))
+    print(f"terrain {args.kind}; physics time_step {base.scene.physics.time_step} s, policy "
+          f"step {base.control_dt} s; {args.steps} steps per chunk after {warmup} warm-up, "
+          f"median of {args.repeats}")
+
+    bare = BarePlant(base, args.kind)
+    runs = {("bare", 1, 1): bare.step}
+    to_close = []
+    for n in args.envs:
+        cfg = dataclasses.replace(base, num_envs=n)
+        env = LeepsEnv(cfg)
+        env.reset()
+        runs[("env", n, 1)] = env_stepper(env, n)
+        vec = ProcessVecEnv(cfg, num_workers=2)
+        vec.reset()
+        to_close.append(vec)
+        runs[("env", n, 2)] = env_stepper(vec, n)
+    try:
+        for step in runs.values():
+            timed(step, warmup)
+        rates = {k: [] for k in runs}
+        for _ in range(args.repeats):
+            for (name, n, procs), step in runs.items():
+                rates[(name, n, procs)].append(n * args.steps / timed(step, args.steps))
+    finally:
+        for vec in to_close:
+            vec.close()
+    med = {k: float(np.median(v)) for k, v in rates.items()}
+    bare_rate = med[("bare", 1, 1)]
+    busy_one, busy_scaling = busy_loop_scaling(ctx, args.busy_seconds)
+
+    print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s")
+    print(f"{'envs':>5} {'procs':>5} {'env-steps/s':>12} {'per proc':>9} {'x bare':>7}  goal")
+    for (name, n, procs), rate in med.items():
+        if name != "env":
+            continue
+        goal = ">= 0.85 (per core)" if procs == 1 else (
+            f">= 1.8 (busy-loop ceiling here {busy_scaling:.2f})")
+        print(f"{n:5d} {procs:5d} {rate:12.0f} {rate / procs:9.0f} {rate / bare_rate:7.2f}  {goal}")
+    print(f"busy loop: 1 process {busy_one:.2f} s; 2 processes give {busy_scaling:.2f}x the "
+          f"throughput")
+    n_rss = max(args.envs)
+    before, per_env = rss_per_env(ctx, dataclasses.replace(base, num_envs=n_rss))
+    print(f"RSS: {before:.0f} MB after imports, +{per_env:.1f} MB per env over {n_rss} envs "
+          f"(pool {base.terrain_pool_size} boxes; goal <= 20)")
+
+
+if __name__ == "__main__":
+    main()

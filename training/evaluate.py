@@ -1,0 +1,83 @@
+"""Success rates of a teacher checkpoint per terrain kind and difficulty (paper Fig. 4 style).
+
+    python training/evaluate.py --policy runs/teacher/last.pt [--kinds flat,stairs]
+        [--difficulties 0,0.5,1] [--episodes 16] [--out runs/teacher/eval.json]
+
+Every episode runs the deterministic policy (the Gaussian mean) in the training env with its
+domain randomization, on a fresh tile at the given difficulty; success = the base ends within
+the env's success_radius (0.5 m) of the target. Prints a markdown table and writes JSON.
+"""
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+
+def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
+             seed: int = 123) -> dict:
+    import torch
+
+    from leeps_drake.env import LeepsEnv
+    env_cfg = checkpoint.env_config
+    cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
+                              tile_refresh_episodes=1)
+    cfg = dataclasses.replace(env_cfg, num_envs=num_envs, seed=seed, curriculum=cur)
+    env = LeepsEnv(cfg)
+    teacher = checkpoint.teacher
+    obs = env.reset()
+    successes, traversed = [], []
+    while len(successes) < episodes:
+        with torch.no_grad():
+            a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
+                            estimated_priv=False, adapted_latent=False).numpy()
+        obs, _, done, info = env.step(a)
+        if done.any():
+            k = int(done.sum())
+            successes += [info["episode"]["success"]] * k
+            traversed += [info["episode"]["traversed"]] * k
+    return {"kind": kind, "difficulty": difficulty, "episodes": len(successes),
+            "success": float(np.mean(successes)), "traversed": float(np.mean(traversed))}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", type=Path, required=True)
+    ap.add_argument("--kinds", default=None, help="comma list; default: the run's kinds")
+    ap.add_argument("--difficulties", default="0,0.5,1")
+    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--num-envs", type=int, default=8)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    if not args.policy.is_file():
+        raise SystemExit(f"evaluate.py: error: policy file {args.policy} does not exist")
+    try:
+        ckpt = load_policy_checkpoint(args.policy)
+    except ValueError as e:
+        raise SystemExit(f"evaluate.py: error: {e}")
+    kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
+    diffs = [float(d) for d in args.difficulties.split(",")]
+    rows = []
+    print("| kind | difficulty | episodes | success | traversed |\n|---|---|---|---|---|")
+    for kind in kinds:
+        for d in diffs:
+            t0 = time.perf_counter()
+            r = evaluate(ckpt, kind, d, args.episodes, args.num_envs)
+            r["wall_s"] = time.perf_counter() - t0
+            rows.append(r)
+            print(f"| {kind} | {d:.2f} | {r['episodes']} | {r['success']:.2f} | "
+                  f"{r['traversed']:.2f} |", flush=True)
+    if args.out:
+        args.out.write_text(json.dumps({"policy": str(args.policy), "results": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
