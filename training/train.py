@@ -135,11 +135,12 @@ def make_rollout_env(cfg: TrainRunConfig):
 
 
 def _plot(run_dir: Path) -> None:
+    """Refreshes learning_curves.png; a plotting problem never stops training."""
+    from training.plots import plot_progress
     try:
-        from training.plots import plot_progress
-    except ImportError:
-        return
-    plot_progress(run_dir / "progress.csv", run_dir)
+        plot_progress(run_dir / "progress.csv")
+    except (OSError, ValueError) as e:
+        print(f"train.py: warning: learning curves not plotted: {e}", flush=True)
 
 
 if __name__ == "__main__":
