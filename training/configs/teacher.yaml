@@ -6,6 +6,13 @@ env:
   scene:
     physics:
       time_step: 0.02        # [s] SAP + built-in PD is stable here and 1 step per policy step
+  rewards:
+    # After 470k samples the normalization terms outweighed the exploration reward
+    # (action_rate -3.1, ang_vel_xy -3.2, feet_contact_forces -1.7 vs exploration +3.6 per
+    # episode); halve them so that moving toward the goal pays.
+    action_rate: -0.005
+    ang_vel_xy: -0.02
+    feet_contact_forces: -0.005
   curriculum:
     # Blocks of envs per kind; every env starts at level 0 (difficulty 0).
     kinds: [flat, rough, slope, stairs, barrier, gap, tunnel, log_bridge, stepping_stones,
@@ -28,6 +35,7 @@ teacher:
     schedule: fixed
     learning_rate: 0.0003
     num_mini_batches: 2      # 480-sample minibatches: the update took 0.25 s of 0.72 s with 4
+    entropy_coef: 0.005      # the action std grew from 1.0 to 1.13 in 490 iterations at 0.01
 iterations: 100000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
