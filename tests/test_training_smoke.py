@@ -1,0 +1,92 @@
+"""Training smoke: train.py runs, resumes, and its checkpoint drives simulate and evaluate."""
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from leeps_drake import simulate  # noqa: E402
+from training import evaluate as evaluate_mod  # noqa: E402
+from training import train  # noqa: E402
+
+SMOKE = REPO / "training" / "configs" / "smoke.yaml"
+
+
+def _rows(run_dir: Path):
+    with open(run_dir / "progress.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("runs") / "smoke"
+    train.main(["--config", str(SMOKE), "--run-dir", str(run_dir)])
+    return run_dir
+
+
+def test_smoke_run_writes_its_files(smoke_run):
+    for name in ("config.yaml", "commands.txt", "progress.csv", "last.pt",
+                 "learning_curves.png"):
+        assert (smoke_run / name).is_file(), name
+    rows = _rows(smoke_run)
+    assert [int(r["iteration"]) for r in rows] == [0, 1]
+    assert float(rows[-1]["samples"]) == 2 * 4 * 8
+
+
+def test_resume_continues_the_iterations(smoke_run, tmp_path):
+    import shutil
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(smoke_run, run_dir)
+    train.main(["--resume", str(run_dir), "--iterations", "3"])
+    assert [int(r["iteration"]) for r in _rows(run_dir)] == [0, 1, 2]
+
+
+def test_new_run_refuses_an_existing_run_dir(smoke_run):
+    with pytest.raises(SystemExit, match="already holds a run"):
+        train.main(["--config", str(SMOKE), "--run-dir", str(smoke_run)])
+
+
+def test_bad_config_key_is_one_clear_error(tmp_path):
+    with pytest.raises(SystemExit, match="kindz"):
+        train.main(["--config", str(SMOKE), "--run-dir", str(tmp_path / "x"),
+                    "--set", "{env: {curriculum: {kindz: [flat]}}}"])
+
+
+def test_checkpoint_drives_simulate_headless(smoke_run):
+    out = simulate.run(simulate.parse_args(["--policy", str(smoke_run / "last.pt"),
+                                            "--terrain", "barrier", "--duration", "0.3"]))
+    assert np.all(np.isfinite(out["final_base"]))
+    assert out["final_base"][2] > 0.0  # still on the course, not in the pit
+
+
+def test_evaluate_reports_a_success_rate(smoke_run):
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    r = evaluate_mod.evaluate(load_policy_checkpoint(smoke_run / "last.pt"), "flat", 0.0,
+                              episodes=2, num_envs=2)
+    assert r["episodes"] >= 2 and 0.0 <= r["success"] <= 1.0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--terrain", "lava"], "unknown terrain 'lava'"),
+    (["--difficulty", "1.5"], "outside [0, 1]"),
+    (["--policy", "missing.pt"], "does not exist"),
+])
+def test_simulate_bad_input_is_one_error_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        simulate.main(argv + ["--duration", "0.1"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_simulate_rejects_a_file_that_is_not_a_checkpoint(tmp_path, capsys):
+    bogus = tmp_path / "bogus.pt"
+    bogus.write_bytes(b"not a checkpoint")
+    with pytest.raises(SystemExit):
+        simulate.main(["--policy", str(bogus), "--duration", "0.1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bogus.pt" in err[0]
