@@ -49,8 +49,8 @@ class SerialVecEnv(LeepsEnv):
         pass
 
 
-class _Shared:
-    """Named numpy arrays in one SharedMemory block."""
+class SharedArrays:
+    """Named numpy arrays in one SharedMemory block (created, or attached by name)."""
 
     def __init__(self, specs: dict[str, tuple[tuple, np.dtype]], name: str | None = None):
         sizes = {k: int(np.prod(s)) * np.dtype(d).itemsize for k, (s, d) in specs.items()}
@@ -70,9 +70,23 @@ def _buffer_specs(n: int, obs_sizes: dict[str, int]) -> dict:
     return specs
 
 
+def serve_common(cmd: str, payload, env, conn) -> None:
+    """Answers the commands every worker kind understands (curriculum state, timing)."""
+    if cmd == "curriculum":
+        conn.send(env.curriculum.state_dict())
+    elif cmd == "load_curriculum":
+        env.curriculum.load_state_dict(payload)
+        conn.send(None)
+    elif cmd == "timing":
+        conn.send(dict(getattr(env, "timing", {}),
+                       solver_failures=getattr(env, "solver_failures", 0)))
+    else:
+        raise ValueError(f"unknown worker command {cmd!r}")
+
+
 def _worker(conn, config: EnvConfig, env_ids, shm_name: str, obs_sizes, lo: int, hi: int):
     env = LeepsEnv(config, env_ids=env_ids)
-    shared = _Shared(_buffer_specs(obs_sizes["__n__"], {k: v for k, v in obs_sizes.items()
+    shared = SharedArrays(_buffer_specs(obs_sizes["__n__"], {k: v for k, v in obs_sizes.items()
                                                           if k != "__n__"}), name=shm_name)
     a = shared.arrays
 
@@ -93,21 +107,50 @@ def _worker(conn, config: EnvConfig, env_ids, shm_name: str, obs_sizes, lo: int,
             elif cmd == "reset":
                 publish(env.reset())
                 conn.send(None)
-            elif cmd == "curriculum":
-                conn.send(env.curriculum.state_dict())
-            elif cmd == "load_curriculum":
-                env.curriculum.load_state_dict(payload)
-                conn.send(None)
-            elif cmd == "timing":
-                conn.send(dict(env.timing, solver_failures=env.solver_failures))
             elif cmd == "close":
                 break
+            else:
+                serve_common(cmd, payload, env, conn)
     finally:
         del a, shared
         conn.close()
 
 
-class ProcessVecEnv:
+class WorkerPool:
+    """Pipes to worker processes that answer (command, payload) messages; the commands every
+    worker kind understands: "curriculum", "load_curriculum", "close"."""
+
+    _conns: list
+    _procs: list
+
+    def _broadcast(self, cmd, payload=None):
+        for c in self._conns:
+            c.send((cmd, payload))
+        return [c.recv() for c in self._conns]
+
+    def curriculum_state(self) -> list[dict]:
+        return self._broadcast("curriculum")
+
+    def load_curriculum_state(self, states: list[dict]) -> None:
+        if len(states) != len(self._conns):
+            raise ValueError(f"checkpoint holds {len(states)} curriculum parts; this run has "
+                             f"{len(self._conns)} workers (resume with the same --workers)")
+        for c, s in zip(self._conns, states):
+            c.send(("load_curriculum", s))
+        for c in self._conns:
+            c.recv()
+
+    def _stop_workers(self) -> None:
+        for c in self._conns:
+            try:
+                c.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=5)
+
+
+class ProcessVecEnv(WorkerPool):
     """num_workers processes, each stepping its share of the envs; lockstep over shared memory."""
 
     num_actions = 12
@@ -118,7 +161,7 @@ class ProcessVecEnv:
         self.parts = split_envs(config.num_envs, num_workers)
         probe = dataclasses.replace(config, num_envs=1)
         self.obs_sizes = LeepsEnv.observation_sizes(probe)
-        self._shared = _Shared(_buffer_specs(self.num_envs, self.obs_sizes))
+        self._shared = SharedArrays(_buffer_specs(self.num_envs, self.obs_sizes))
         a = self._shared.arrays
         self.obs = {k: a[f"obs/{k}"] for k in self.obs_sizes}
         ctx = mp.get_context("spawn")  # fork after torch/Drake initialization is unsafe
@@ -151,18 +194,6 @@ class ProcessVecEnv:
         infos = {"time_outs": a["time_outs"].copy(), "episode": episode, "log": {}}
         return self.obs, a["rewards"].copy(), a["dones"].copy(), infos
 
-    def curriculum_state(self) -> list[dict]:
-        return self._broadcast("curriculum")
-
-    def load_curriculum_state(self, states: list[dict]) -> None:
-        if len(states) != len(self._conns):
-            raise ValueError(f"checkpoint holds {len(states)} curriculum parts; this run has "
-                             f"{len(self._conns)} workers (resume with the same --workers)")
-        for c, s in zip(self._conns, states):
-            c.send(("load_curriculum", s))
-        for c in self._conns:
-            c.recv()
-
     def timing_totals(self) -> dict[str, float]:
         out: dict[str, float] = {}
         for t in self._broadcast("timing"):
@@ -170,19 +201,8 @@ class ProcessVecEnv:
                 out[k] = out.get(k, 0.0) + v
         return out
 
-    def _broadcast(self, cmd, payload=None):
-        for c in self._conns:
-            c.send((cmd, payload))
-        return [c.recv() for c in self._conns]
-
     def close(self) -> None:
-        for c in self._conns:
-            try:
-                c.send(("close", None))
-            except (BrokenPipeError, OSError):
-                pass
-        for p in self._procs:
-            p.join(timeout=5)
+        self._stop_workers()
         self._shared.shm.close()
         self._shared.shm.unlink()
 

@@ -11,10 +11,11 @@ into its RolloutStorage and runs PPO while the workers wait. A Ray or cluster ba
 the same `collect` / `curriculum_state` / `load_curriculum_state` / `close` methods.
 """
 import multiprocessing as mp
-from multiprocessing import shared_memory
 
 import numpy as np
 import torch
+
+from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
 
 
 def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
@@ -32,19 +33,6 @@ def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
     return s
 
 
-class _Block:
-    """Named numpy arrays in one SharedMemory block (created here, or attached by name)."""
-
-    def __init__(self, specs, name=None):
-        sizes = {k: int(np.prod(sh)) * np.dtype(d).itemsize for k, (sh, d) in specs.items()}
-        self.shm = (shared_memory.SharedMemory(create=True, size=sum(sizes.values()))
-                    if name is None else shared_memory.SharedMemory(name=name))
-        self.a, off = {}, 0
-        for k, (shape, dtype) in specs.items():
-            self.a[k] = np.ndarray(shape, dtype=dtype, buffer=self.shm.buf, offset=off)
-            off += sizes[k]
-
-
 def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args):
     torch.set_num_threads(1)
     from training.normalizer import ObservationNormalizer
@@ -58,8 +46,8 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
     groups = required_groups(ac, est, adapt)
     sizes = {g: env.obs_sizes[g] for g in groups}
     normalizer = ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)
-    block = _Block(_chunk_specs(*specs_args), name=shm_name)
-    a = block.a
+    block = SharedArrays(_chunk_specs(*specs_args), name=shm_name)
+    a = block.arrays
     n = env.num_envs
     obs_np = {g: np.zeros((n, s), np.float32) for g, s in sizes.items()}
     obs_t = {g: torch.from_numpy(x) for g, x in obs_np.items()}
@@ -112,22 +100,16 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                             np.copyto(obs_np[g], raw[g])
                     a["last_values"][:] = ac.value(obs_t).numpy()
                 conn.send((infos_per_step, sorted(ovr)))
-            elif cmd == "curriculum":
-                conn.send(env.curriculum.state_dict())
-            elif cmd == "load_curriculum":
-                env.curriculum.load_state_dict(payload)
-                conn.send(None)
-            elif cmd == "timing":
-                conn.send(dict(getattr(env, "timing", {}),
-                               solver_failures=getattr(env, "solver_failures", 0)))
             elif cmd == "close":
                 break
+            else:
+                serve_common(cmd, payload, env, conn)
     finally:
         del a, block
         conn.close()
 
 
-class ChunkedRolloutWorkers:
+class ChunkedRolloutWorkers(WorkerPool):
     """`num_workers` processes, each holding `env_factory(num_envs_k, env_ids_k)`."""
 
     def __init__(self, env_factory, num_envs: int, num_workers: int, teacher_cfg, obs_sizes,
@@ -142,7 +124,7 @@ class ChunkedRolloutWorkers:
         self._blocks, self._conns, self._procs = [], [], []
         for ids in self.parts:
             specs_args = (self.T, len(ids), sizes, override_sizes, num_actions)
-            block = _Block(_chunk_specs(*specs_args))
+            block = SharedArrays(_chunk_specs(*specs_args))
             parent, child = ctx.Pipe()
             p = ctx.Process(target=_worker_main, args=(
                 child, env_factory, (len(ids), ids), teacher_cfg, block.shm.name, specs_args),
@@ -179,31 +161,11 @@ class ChunkedRolloutWorkers:
 
     def chunk(self, key: str) -> np.ndarray:
         """One chunk array over all workers, envs concatenated on axis 1 (axis 0 if 1-D)."""
-        arrays = [b.a[key] for b in self._blocks]
+        arrays = [b.arrays[key] for b in self._blocks]
         return np.concatenate(arrays, axis=1 if arrays[0].ndim > 1 else 0)
 
-    def curriculum_state(self):
-        for c in self._conns:
-            c.send(("curriculum", None))
-        return [c.recv() for c in self._conns]
-
-    def load_curriculum_state(self, states) -> None:
-        if len(states) != len(self._conns):
-            raise ValueError(f"checkpoint holds {len(states)} curriculum parts; this run has "
-                             f"{len(self._conns)} workers (resume with the same --workers)")
-        for c, s in zip(self._conns, states):
-            c.send(("load_curriculum", s))
-        for c in self._conns:
-            c.recv()
-
     def close(self) -> None:
-        for c in self._conns:
-            try:
-                c.send(("close", None))
-            except (BrokenPipeError, OSError):
-                pass
-        for p in self._procs:
-            p.join(timeout=5)
+        self._stop_workers()
         for b in self._blocks:
             b.shm.close()
             b.shm.unlink()
