@@ -7,13 +7,19 @@ A run directory holds the resolved config (config.yaml), the git commit and comm
 progress.csv, learning-curve PNGs and the checkpoints last.pt / best.pt (written atomically; each
 embeds the resolved config, so `simulate --policy RUN_DIR/last.pt` needs no other file).
 """
-import argparse
-import dataclasses
+import os
+
+# Idle OpenMP threads sleep instead of spinning: with spinning, a learner thread descheduled by
+# another process on these 2 cores turned 0.2 s PPO updates into 3-10 s ones.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import shlex
-import subprocess
-import sys
-from dataclasses import dataclass, field
-from pathlib import Path
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
