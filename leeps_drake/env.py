@@ -21,6 +21,7 @@ from leeps_drake.config import SceneConfig
 from leeps_drake.env_instance import EnvInstance
 from leeps_drake.observations import FACTOR_SIZE, PRIV, PRIV_SIZE, PROPRIO, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, standing_positions
+from leeps_drake.systems.depth_camera import DepthCameraConfig, preprocess_depth
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import ScanDotConfig, apex_scan, scan_points, terrain_scan
 from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
@@ -98,6 +99,10 @@ class EnvConfig:
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    # Depth frames (obs group "depth", out_height * out_width, normalized) for DAgger: rendered
+    # for every env at depth.update_rate, delayed by depth.latency_frames frames.
+    depth_enabled: bool = False
+    depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
 
     def validate(self):
         rew.check_weights(self.rewards)
@@ -106,6 +111,8 @@ class EnvConfig:
             raise ValueError("task_start must be < episode_length")
         if round(self.control_dt / self.scene.physics.time_step, 6) % 1:
             raise ValueError("control_dt must be a multiple of scene.physics.time_step")
+        if self.depth_enabled and round(1.0 / (self.depth.update_rate * self.control_dt), 6) % 1:
+            raise ValueError("depth.update_rate must divide the policy rate 1/control_dt")
 
 
 class LeepsEnv:
@@ -120,7 +127,9 @@ class LeepsEnv:
         # Global env ids keep seeds distinct across worker processes.
         self.env_ids = np.arange(n) if env_ids is None else np.asarray(env_ids)
         self.rng = np.random.default_rng([config.seed, int(self.env_ids[0])])
-        self.instances = [EnvInstance(config.scene, config.terrain_pool_size) for _ in range(n)]
+        depth = config.depth if config.depth_enabled else None
+        self.instances = [EnvInstance(config.scene, config.terrain_pool_size, depth)
+                          for _ in range(n)]
         self.curriculum = TerrainCurriculum(
             config.curriculum.kinds, config.curriculum.num_levels,
             config.curriculum.max_init_level,
@@ -165,12 +174,21 @@ class LeepsEnv:
         self._qi = inst.handles.q_indices(inst.plant)
         self._vi = inst.handles.v_indices(inst.plant)
         self._pd = config.scene.pd
+        self._steps = np.zeros(n, int)  # policy steps since each env's reset
+        if config.depth_enabled:
+            d = config.depth
+            self._depth_every = int(round(1.0 / (d.update_rate * config.control_dt)))
+            self._depth_buf = np.zeros((n, d.latency_frames + 1, d.out_height * d.out_width),
+                                       np.float32)
 
     @staticmethod
     def observation_sizes(config: EnvConfig) -> dict[str, int]:
         P, Q = (len(p) for p in scan_points(config.scan))
-        return {"proprio": PROPRIO_SIZE, "priv": PRIV_SIZE, "scan": P, "apex": Q,
-                "factors": FACTOR_SIZE, "history": config.history_length * PROPRIO_SIZE}
+        sizes = {"proprio": PROPRIO_SIZE, "priv": PRIV_SIZE, "scan": P, "apex": Q,
+                 "factors": FACTOR_SIZE, "history": config.history_length * PROPRIO_SIZE}
+        if config.depth_enabled:
+            sizes["depth"] = config.depth.out_height * config.depth.out_width
+        return sizes
 
     # --- BatchedEnv API ----------------------------------------------------------------------
     def reset(self) -> dict[str, np.ndarray]:
@@ -196,6 +214,7 @@ class LeepsEnv:
             inst.read_contacts(self.foot_force[i], self.body_contact[i])
         t2 = time.perf_counter()
         self.t += cfg.control_dt
+        self._steps += 1
         self.solver_failures += int(failed.sum())
         done, time_out, rewards = self._evaluate(actions, applied, failed)
         self.last_action[:] = actions
@@ -351,6 +370,7 @@ class LeepsEnv:
             self.goal[i] = tile.target
             self.start_xy[i] = (x, y)
             self.t[i] = 0.0
+            self._steps[i] = 0
             self.last_action[i] = 0.0
             self._action_buf[i] = 0.0
             self.contact_time[i] = 0.0
@@ -387,3 +407,19 @@ class LeepsEnv:
         if np.any(reset_mask):
             # A fresh episode's history is its first frame repeated (EP).
             self._history[reset_mask] = obs["proprio"][reset_mask][:, None, :]
+        if cfg.depth_enabled:
+            self._observe_depth(reset_mask)
+
+    def _observe_depth(self, reset_mask) -> None:
+        """Renders the envs whose frame is due; obs["depth"] is the frame latency_frames old."""
+        due = np.flatnonzero(reset_mask | (self._steps % self._depth_every == 0))
+        if len(due):
+            raw = np.stack([self.instances[i].render_depth() for i in due])
+            frames = preprocess_depth(raw, self.cfg.depth).reshape(len(due), -1)
+            buf = self._depth_buf
+            fresh = reset_mask[due]
+            buf[due[fresh]] = frames[fresh][:, None, :]  # a new episode starts with a full buffer
+            old = due[~fresh]
+            buf[old, :-1] = buf[old, 1:]
+            buf[old, -1] = frames[~fresh]
+        self.obs["depth"][:] = self._depth_buf[:, 0]

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common import MemoryFile
-from pydrake.geometry import (AddContactMaterial, Box, Convex, InMemoryMesh,
-                              ProximityProperties, RoleAssign)
+from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance, InMemoryMesh,
+                              PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.systems.analysis import Simulator
@@ -44,6 +44,28 @@ def box_hull(center, size, rotation) -> Convex:
     return Convex(InMemoryMesh(mesh_file=MemoryFile(obj, ".obj", "box")))
 
 
+def _perception() -> PerceptionProperties:
+    props = PerceptionProperties()
+    props.AddProperty("phong", "diffuse", Rgba(0.7, 0.6, 0.5, 1.0))
+    return props
+
+
+def _add_sensor_only(builder, scene_graph, plant, handles, depth_config):
+    from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
+    from pydrake.systems.sensors import RgbdSensor
+
+    from leeps_drake.systems.depth_camera import depth_render_camera
+    if not scene_graph.HasRenderer(depth_config.renderer_name):
+        scene_graph.AddRenderer(depth_config.renderer_name,
+                                MakeRenderEngineVtk(RenderEngineVtkParams()))
+    frame = handles.camera_frame
+    sensor = builder.AddNamedSystem("depth_camera", RgbdSensor(
+        plant.GetBodyFrameIdOrThrow(frame.body().index()), frame.GetFixedPoseInBodyFrame(),
+        depth_render_camera(depth_config)))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    return sensor
+
+
 def combined_friction_to_foot(mu: float, terrain_mu: float = 1.0) -> float:
     """Foot friction that makes Drake's combined 2ab/(a+b) equal mu against terrain_mu."""
     if not 0.0 < mu < 2.0 * terrain_mu:
@@ -54,7 +76,9 @@ def combined_friction_to_foot(mu: float, terrain_mu: float = 1.0) -> float:
 class EnvInstance:
     """A reusable Drake world for one env. Not thread-safe; not picklable (build per worker)."""
 
-    def __init__(self, config: SceneConfig, pool_size: int):
+    def __init__(self, config: SceneConfig, pool_size: int, depth=None):
+        """depth: a DepthCameraConfig to mount the D435i (RgbdSensor, RenderEngineVtk) and give
+        the terrain pool a perception role; None renders nothing."""
         self.config = config
         builder = DiagramBuilder()
         plant, sg, handles = add_plant_and_robot(builder, config)
@@ -68,7 +92,22 @@ class EnvInstance:
         for k in range(pool_size):
             self._pool.append(plant.RegisterCollisionGeometry(
                 plant.world_body(), RigidTransform(), self._parked(k), f"terrain_{k}", props))
+        # Perception twins of the pool (reshaped together) exist only when a camera renders.
+        self._visual_pool = []
+        if depth is not None:
+            floor = GeometryInstance(RigidTransform([0.0, 0.0, FLOOR_Z - 0.5]),
+                                     Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor_visual")
+            floor.set_perception_properties(_perception())
+            plant.RegisterVisualGeometry(plant.world_body(), floor)
+            for k in range(pool_size):
+                g = GeometryInstance(RigidTransform(), self._parked(k), f"terrain_visual_{k}")
+                g.set_perception_properties(_perception())
+                self._visual_pool.append(plant.RegisterVisualGeometry(plant.world_body(), g))
         plant.Finalize()
+        self.depth_sensor = None
+        if depth is not None:
+            # Only the C++ RgbdSensor joins the diagram; the env renders it on demand.
+            self.depth_sensor = _add_sensor_only(builder, sg, plant, handles, depth)
         pd = add_pd_controller(builder, plant, handles, config.pd)
         builder.ExportInput(pd.get_input_port(), "action")
         self.diagram = builder.Build()
@@ -91,7 +130,14 @@ class EnvInstance:
                             for g in plant.GetCollisionGeometriesForBody(b)]
         self._foot_props = [sg.model_inspector().GetProximityProperties(g)
                             for g in self._foot_geoms]
+        self._depth_context = (self.depth_sensor.GetMyContextFromRoot(self.context)
+                               if self.depth_sensor is not None else None)
         self.simulator.Initialize()
+
+    def render_depth(self) -> np.ndarray:
+        """Raw depth (H, W) [m] of the D435i at the current state (renders now)."""
+        return np.array(self.depth_sensor.depth_image_32F_output_port().Eval(
+            self._depth_context).data[:, :, 0])
 
     @staticmethod
     def _parked(k: int) -> Convex:
@@ -105,12 +151,13 @@ class EnvInstance:
         if n > len(self._pool):
             raise ValueError(f"tile '{tile.kind}' has {n} boxes; the env pool holds "
                              f"{len(self._pool)} (raise env.terrain_pool_size)")
-        for k in range(n):
-            self.scene_graph.ChangeShape(self.sg_context, self._source, self._pool[k], box_hull(
-                tile.box_centers[k], tile.box_sizes[k], tile.box_rotations[k]))
-        for k in range(n, self._pool_used):
-            self.scene_graph.ChangeShape(self.sg_context, self._source, self._pool[k],
-                                         self._parked(k))
+        for k in range(max(n, self._pool_used)):
+            shape = (box_hull(tile.box_centers[k], tile.box_sizes[k], tile.box_rotations[k])
+                     if k < n else self._parked(k))
+            self.scene_graph.ChangeShape(self.sg_context, self._source, self._pool[k], shape)
+            if self._visual_pool:
+                self.scene_graph.ChangeShape(self.sg_context, self._source,
+                                             self._visual_pool[k], shape)
         self._pool_used = n
 
     def set_dynamics(self, *, added_mass: float, motor_strength: np.ndarray,

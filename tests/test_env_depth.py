@@ -1,0 +1,44 @@
+"""Depth frames in the training env (for DAgger): what they see and when they refresh."""
+import numpy as np
+
+from leeps_drake.config import load_config
+from leeps_drake.env import EnvConfig, LeepsEnv
+
+STILL = "randomization: {xy_noise: 0.0, yaw_noise: 0.0, joint_noise: 0.0}"
+
+
+def _env(kind, difficulty, extra=""):
+    cfg = load_config(EnvConfig, overrides=(
+        f"{{num_envs: 1, depth_enabled: true, {STILL}, curriculum: {{kinds: [{kind}], "
+        f"eval_difficulty: {difficulty}}} {extra}}}"))
+    return LeepsEnv(cfg)
+
+
+def _metres(frame, cfg):
+    return (frame.reshape(cfg.depth.out_height, cfg.depth.out_width) + 0.5) * 2.0
+
+
+def test_depth_sees_a_barrier_ahead():
+    env = _env("barrier", 1.0)
+    obs = env.reset()
+    assert env.obs_sizes["depth"] == 58 * 87
+    d = _metres(obs["depth"][0], env.cfg)
+    wall = env.tiles[0].box_centers[1, 0] - 0.5 * env.tiles[0].box_sizes[1, 0]
+    camera_x = env.q_full[0, 4] + 0.27
+    # The 0.8 m wall fills the image centre at its distance from the camera (+-5 cm).
+    assert abs(d[29, 43] - (wall - camera_x)) < 0.05
+    flat = _metres(_env("flat", 0.0).reset()["depth"][0], env.cfg)
+    assert flat[29, 43] > d[29, 43] + 0.3  # on flat ground the centre ray meets the ground
+
+
+def test_depth_refreshes_at_its_rate_with_one_frame_of_latency():
+    env = _env("flat", 0.0)
+    env.reset()
+    seen = []
+    for _ in range(16):
+        obs, *_ = env.step(np.full((1, 12), 0.5))  # crouch: the view changes every step
+        seen.append(obs["depth"][0].copy())
+    changed = [k for k in range(1, 16) if not np.array_equal(seen[k], seen[k - 1])]
+    # Renders at steps 5, 10, 15 (10 Hz); the obs shows the previous render, so the frame
+    # rendered at step 5 first appears at step 10 (index 9).
+    assert changed == [9, 14]
