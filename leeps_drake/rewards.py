@@ -61,6 +61,7 @@ class RewardParams:
     """Thresholds of the reward terms."""
 
     stall_speed: float = 0.1  # [m/s] slower than this while far from the goal is a stall
+    exploration_speed_cap: float = 1.0  # [m/s] speed toward the goal that earns the full term
     near_goal: float = 0.5  # [m] exploration and stall terms stop inside this radius
     max_contact_force: float = 100.0  # [N] per foot before the contact-force penalty
     max_stance: float = 0.5  # [s] longer stance (far from the goal) is penalized
@@ -81,11 +82,16 @@ def task(s: StepData):
 
 @reward("exploration")
 def exploration(s: StepData):
-    """Cosine between base velocity and goal direction (any speed); 1 once near the goal."""
+    """clip(v_xy . unit(goal - x), +-v_cap) / v_cap: speed toward the goal; 1 once near it.
+
+    No commanded velocity: any direction and speed, but faster toward the goal pays more up to
+    v_cap. (A pure cosine, Rudin et al.'s bias reward, paid a 5 mm/s creep as much as walking;
+    after 690k samples our teacher crept at ~0.2 m/s and reached no target.)
+    """
     d = s.goal[:, :2] - s.base_pos[:, :2]
-    v = s.base_vel[:, :2]
-    cos = np.sum(v * d, axis=1) / (np.linalg.norm(v, axis=1) * np.linalg.norm(d, axis=1) + 1e-3)
-    return np.where(_far(s), cos, 1.0)
+    toward = np.sum(s.base_vel[:, :2] * d, axis=1) / (np.linalg.norm(d, axis=1) + 1e-6)
+    cap = s.params.exploration_speed_cap
+    return np.where(_far(s), np.clip(toward, -cap, cap) / cap, 1.0)
 
 
 @reward("stall")

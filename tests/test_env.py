@@ -164,10 +164,10 @@ def test_walking_toward_goal_earns_more_exploration_than_standing_or_walking_awa
         env.step(np.zeros((3, 12)))
     gain, stalled = expl - e0, stall - s0
     assert gain[0] > gain[1] > gain[2]
-    assert gain[0] == pytest.approx(5 * DT, rel=0.02)  # cosine ~1 at weight 1
-    assert gain[2] == pytest.approx(-5 * DT, rel=0.02)
-    # The cosine ignores speed, so the still robot's few mm/s creep also scores; the stall
-    # penalty is what separates it from walking.
+    # Speed toward the goal / cap (1 m/s): ~0.5 m/s, a little less after each physics step.
+    assert 5 * DT * 0.3 < gain[0] <= 5 * DT * 0.5
+    assert -5 * DT * 0.5 <= gain[2] < -5 * DT * 0.3
+    assert abs(gain[1]) < 5 * DT * 0.05
     np.testing.assert_allclose(stalled, [0.0, -5 * DT, 0.0])
 
 

@@ -62,16 +62,19 @@ def test_exploration_toward_beats_still_beats_away():
     v = np.array([[0.8, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.8, 0.0, 0.0], [0.0, 0.8, 0.0],
                   [0.01, 0.0, 0.0]])
     r = rew.exploration(make_step(5, base_vel=v))
-    assert r[0] == pytest.approx(1.0, abs=1e-3)  # toward the goal
+    cap = rew.RewardParams().exploration_speed_cap
+    assert r[0] == pytest.approx(0.8 / cap, abs=1e-3)  # toward the goal at 0.8 m/s
     assert r[1] == 0.0  # standing still
-    assert r[2] == pytest.approx(-1.0, abs=1e-3)  # away
+    assert r[2] == pytest.approx(-0.8 / cap, abs=1e-3)  # away
     assert r[3] == pytest.approx(0.0, abs=1e-9)  # across
     assert r[0] > r[1] > r[2]
-    # The cosine ignores speed: a 1 cm/s creep toward the goal scores nearly as much as walking.
-    assert r[4] == pytest.approx(1.0, abs=0.02)
+    # Speed counts up to the cap: a 1 cm/s creep earns next to nothing, 2 m/s no more than 1 m/s.
+    assert r[4] == pytest.approx(0.01 / cap, abs=1e-3)
+    fast = rew.exploration(make_step(2, base_vel=np.array([[2.0, 0, 0], [cap, 0, 0]])))
+    assert fast[0] == pytest.approx(1.0) and fast[1] == pytest.approx(1.0)
     # Vertical velocity is ignored; inside near_goal the term is 1 whatever the velocity.
     up = rew.exploration(make_step(1, base_vel=np.array([[0.5, 0.0, 2.0]])))
-    assert up[0] == pytest.approx(1.0, abs=1e-3)
+    assert up[0] == pytest.approx(0.5 / cap, abs=1e-3)
     near = make_step(1, base_pos=at_xy((5.8, 0.0)), base_vel=np.array([[-1.0, 0.0, 0.0]]))
     assert rew.exploration(near)[0] == 1.0
 
