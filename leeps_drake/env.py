@@ -26,6 +26,7 @@ from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import ScanDotConfig, apex_scan, scan_points, terrain_scan
 from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
 from leeps_drake.terrain.generators import GENERATORS, make_tile
+from leeps_drake.terrain.heightmap import FLOOR_Z, GridSpec
 from leeps_drake.terrain.tile import TILE_GRID
 
 
@@ -115,6 +116,18 @@ class EnvConfig:
             raise ValueError("depth.update_rate must divide the policy rate 1/control_dt")
 
 
+COURSE_LENGTH = 26.0  # [m] of map along x when the curriculum includes the combined course
+
+
+def env_grid(kinds) -> GridSpec:
+    """The map grid shared by all envs: TILE_GRID, or longer along x for the course."""
+    g = TILE_GRID
+    if "course" not in kinds:
+        return g
+    return GridSpec(g.x0, g.y0, int(round(COURSE_LENGTH / g.resolution)) + 1, g.ny,
+                    g.resolution)
+
+
 class LeepsEnv:
     """N envs in this process. Implements training/interface.py's BatchedEnv."""
 
@@ -140,7 +153,7 @@ class LeepsEnv:
         f32 = np.float32
         self.obs = {k: np.zeros((n, s), f32) for k, s in self.obs_sizes.items()}
         self._history = self.obs["history"].reshape(n, H, PROPRIO_SIZE)
-        g = TILE_GRID
+        self.grid = g = env_grid(config.curriculum.kinds)
         self.height_maps = np.zeros((n, g.nx, g.ny), f32)
         self.ceiling_maps = np.zeros((n, g.nx, g.ny), f32)
         self.edge_maps = np.zeros((n, g.nx, g.ny), bool)
@@ -254,7 +267,7 @@ class LeepsEnv:
         air_at_td = np.where(touchdown, self.air_time, 0.0)
         self.contact_time = np.where(contact, self.contact_time + cfg.control_dt, 0.0)
         self.air_time = np.where(contact, 0.0, self.air_time + cfg.control_dt)
-        g = TILE_GRID
+        g = self.grid
         fi = np.clip(np.rint((foot_w[..., 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
         fj = np.clip(np.rint((foot_w[..., 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
         env_idx = np.arange(self.num_envs)[:, None]
@@ -318,6 +331,17 @@ class LeepsEnv:
             v[ended] = 0.0
         return info
 
+    def _place_maps(self, i: int, tile) -> None:
+        """Copies the tile's maps into env i's slot of the shared grid (floor beyond them)."""
+        g, t = self.grid, tile.grid
+        if (t.x0, t.y0, t.ny, t.resolution) != (g.x0, g.y0, g.ny, g.resolution) or t.nx > g.nx:
+            raise ValueError(f"tile '{tile.kind}' has a grid {t} that does not fit the env's {g}")
+        self.height_maps[i, :t.nx] = tile.height
+        self.height_maps[i, t.nx:] = FLOOR_Z
+        self.ceiling_maps[i, :t.nx] = np.minimum(tile.ceiling, 1e3)
+        self.ceiling_maps[i, t.nx:] = 1e3
+        self.edge_maps[i] = obs_mod.edge_mask(self.height_maps[i])
+
     def curriculum_log(self) -> dict[str, float]:
         """Mean and highest level per terrain kind, for logging."""
         c = self.curriculum
@@ -346,9 +370,7 @@ class LeepsEnv:
                 self.tiles[i] = tile
                 self._tile_level[i] = level
                 self._episodes_on_tile[i] = 0
-                self.height_maps[i] = tile.height
-                self.ceiling_maps[i] = np.minimum(tile.ceiling, 1e3)
-                self.edge_maps[i] = obs_mod.edge_mask(tile.height)
+                self._place_maps(i, tile)
             self._episodes_on_tile[i] += 1
             tile = self.tiles[i]
             self.added_mass[i] = rng.uniform(*rc.added_mass)
@@ -390,14 +412,14 @@ class LeepsEnv:
         obs = self.obs
         obs_mod.write_proprio(obs["proprio"], R, omega_w, q_j, qd_j, self.last_action, goal_dir,
                               dist, time_left)
-        g = TILE_GRID
+        g = self.grid
         bi = np.clip(np.rint((p[:, 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
         bj = np.clip(np.rint((p[:, 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
         ground = self.height_maps[np.arange(self.num_envs), bi, bj]
         contact = np.linalg.norm(self.foot_force, axis=2) > 1.0
         obs_mod.write_priv(obs["priv"], R, v_w, contact, p[:, 2] - ground, self.goal[:, 2] - p[:, 2])
         sc = cfg.scan
-        terrain_scan(self.height_maps, g, p, yaw, self._scan_pts, offset=sc.terrain_offset,
+        terrain_scan(self.height_maps, self.grid, p, yaw, self._scan_pts, offset=sc.terrain_offset,
                      clip=(sc.terrain_min, sc.terrain_max), out=obs["scan"])
         apex_scan(self.ceiling_maps, g, p, yaw, self._apex_pts, clip=(sc.apex_min, sc.apex_max),
                   out=obs["apex"])

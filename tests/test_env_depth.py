@@ -42,3 +42,16 @@ def test_depth_refreshes_at_its_rate_with_one_frame_of_latency():
     # Renders at steps 5, 10, 15 (10 Hz); the obs shows the previous render, so the frame
     # rendered at step 5 first appears at step 10 (index 9).
     assert changed == [9, 14]
+
+
+def test_env_runs_the_combined_course_on_a_longer_map():
+    cfg = load_config(EnvConfig, overrides=(
+        f"{{num_envs: 2, {STILL}, curriculum: {{kinds: [course, flat], eval_difficulty: 0.5}}}}"))
+    env = LeepsEnv(cfg)
+    obs = env.reset()
+    course = env.tiles[0]
+    assert course.kind == "course" and course.grid.nx > 481 and env.grid.nx >= course.grid.nx
+    np.testing.assert_allclose(env.height_maps[0, :course.grid.nx], course.height, atol=1e-6)
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros((2, 12)))
+    assert all(np.isfinite(v).all() for v in obs.values())
