@@ -13,6 +13,9 @@ env:
     action_rate: -0.005
     ang_vel_xy: -0.02
     feet_contact_forces: -0.005
+    # At 1.2M samples the robots still crept (exploration +0.95 per episode against -5.7 of
+    # shaping and normalization terms); triple the pull toward the goal.
+    exploration: 3.0
   curriculum:
     # Blocks of envs per kind; every env starts at level 0 (difficulty 0).
     kinds: [flat, rough, slope, stairs, barrier, gap, tunnel, log_bridge, stepping_stones,
