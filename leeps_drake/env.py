@@ -56,7 +56,7 @@ class RandomizationConfig:
 @dataclass
 class TerminationConfig:
     max_roll: float = 1.0  # [rad]
-    max_pitch: float = 1.0  # [rad]
+    max_pitch: float = 1.5  # [rad] (EP); climbing a 0.7 m barrier pitches the base ~1.1 rad
     min_base_height: float = 0.12  # [m] base above the ground under it
     lateral_margin: float = 1.5  # [m] farther than this off the start-target line is off course
 
@@ -160,6 +160,9 @@ class LeepsEnv:
         self.tiles = [None] * n
         self._episodes_on_tile = np.zeros(n, int)
         self._tile_level = np.full(n, -1)
+        # Outcome of each env's last finished episode (evaluation reads these).
+        self.last_success = np.zeros(n, bool)
+        self.last_traversed = np.zeros(n)
         # Per-episode randomization.
         self.added_mass = np.zeros(n)
         self.motor_strength = np.ones((n, 12))
@@ -182,6 +185,7 @@ class LeepsEnv:
         self.episode_sums: dict[str, np.ndarray] = {k: np.zeros(n) for k in config.rewards}
         self._per_term: dict[str, np.ndarray] = {}
         self.solver_failures = 0
+        self.broken_episodes = 0  # cut by a solver failure or a non-finite state
         self.timing = {"physics": 0.0, "contacts": 0.0, "obs_rew": 0.0, "reset": 0.0}
         inst = self.instances[0]
         self._qi = inst.handles.q_indices(inst.plant)
@@ -281,11 +285,15 @@ class LeepsEnv:
         rel = p[:, :2] - self.start_xy
         lateral = np.abs(line[:, 0] * rel[:, 1] - line[:, 1] * rel[:, 0]) / np.maximum(
             np.linalg.norm(line, axis=1), 1e-6)
-        bad_state = ~np.all(np.isfinite(self.q_full), axis=1)
-        terminated = (failed | bad_state | self.body_contact[:, 0] | (np.abs(roll) > tc.max_roll)
+        # A solver failure or a non-finite state is the simulator's fault, not the policy's: the
+        # episode is cut like a time-out (no penalty, no demotion) and counted.
+        broken = failed | ~np.all(np.isfinite(self.q_full), axis=1) | ~np.all(
+            np.isfinite(self.v_full), axis=1)
+        terminated = ~broken & (self.body_contact[:, 0] | (np.abs(roll) > tc.max_roll)
                       | (np.abs(pitch) > tc.max_pitch) | (p[:, 2] - ground < tc.min_base_height)
                       | (lateral > tc.lateral_margin))
-        time_out = (self.t >= cfg.episode_length - 1e-9) & ~terminated
+        time_out = ((self.t >= cfg.episode_length - 1e-9) & ~terminated) | broken
+        self.broken_episodes += int(broken.sum())
         q_star = joint_targets(applied, self._pd)
         torque = np.clip(self._pd.kp * self.motor_strength * (q_star - q_j)
                          - self._pd.kd * self.motor_strength * qd_j, -EFFORT_LIMIT, EFFORT_LIMIT)
@@ -302,12 +310,13 @@ class LeepsEnv:
             params=cfg.reward_params)
         self._per_term.clear()
         total = rew.compute_rewards(cfg.rewards, s, cfg.control_dt, self._per_term)
+        if not np.all(np.isfinite(total)):  # a broken state: keep every finite term
+            total[:] = 0.0
+            for k, r in self._per_term.items():
+                np.nan_to_num(r, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+                total += r
         for k, r in self._per_term.items():
             self.episode_sums[k] += r
-        bad = ~np.isfinite(total)
-        total[bad] = 0.0
-        self._ground = ground
-        self._contact = contact
         return terminated | time_out, time_out, total
 
     def _finish_episodes(self, ended, time_out) -> dict[str, float]:
@@ -320,6 +329,8 @@ class LeepsEnv:
         kinds = [self.curriculum.kind_of(i) for i in ended]
         if self.cfg.curriculum.eval_difficulty < 0:
             self.curriculum.update(ended, frac, failed)
+        self.last_success[ended] = success
+        self.last_traversed[ended] = frac
         info = {f"rew_{k}": float(np.mean(v[ended])) for k, v in self.episode_sums.items()}
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))
@@ -396,7 +407,9 @@ class LeepsEnv:
             self.last_action[i] = 0.0
             self._action_buf[i] = 0.0
             self.contact_time[i] = 0.0
-            self.air_time[i] = 0.0
+            # As if each foot had just swung: a foot on the ground at the first step is not a
+            # too-short swing.
+            self.air_time[i] = cfg.reward_params.min_swing
             self.foot_force[i] = 0.0
         R, p, _, _ = self._base()
         fb = obs_mod.foot_positions_base(self.q_full[ids][:, self._qi])
@@ -417,7 +430,12 @@ class LeepsEnv:
         bj = np.clip(np.rint((p[:, 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
         ground = self.height_maps[np.arange(self.num_envs), bi, bj]
         contact = np.linalg.norm(self.foot_force, axis=2) > 1.0
-        obs_mod.write_priv(obs["priv"], R, v_w, contact, p[:, 2] - ground, self.goal[:, 2] - p[:, 2])
+        # Base height clipped as the scan dots are, so a ScanDotSensor's dot at the base gives
+        # the same value in any Drake diagram (systems/policy.py).
+        sc = cfg.scan
+        height = np.clip(p[:, 2] - ground - sc.terrain_offset, sc.terrain_min,
+                         sc.terrain_max) + sc.terrain_offset
+        obs_mod.write_priv(obs["priv"], R, v_w, contact, height, self.goal[:, 2] - p[:, 2])
         sc = cfg.scan
         terrain_scan(self.height_maps, self.grid, p, yaw, self._scan_pts, offset=sc.terrain_offset,
                      clip=(sc.terrain_min, sc.terrain_max), out=obs["scan"])

@@ -132,6 +132,8 @@ class EnvInstance:
                             for g in self._foot_geoms]
         self._depth_context = (self.depth_sensor.GetMyContextFromRoot(self.context)
                                if self.depth_sensor is not None else None)
+        self._time_step = plant.time_step()
+        self._physics_steps = 0
         self.simulator.Initialize()
 
     def render_depth(self) -> np.ndarray:
@@ -181,8 +183,11 @@ class EnvInstance:
         # A fresh GetMutableData() per write: a stored reference would not invalidate the
         # plant's caches (drake_bench.md addendum).
         self._action.GetMutableData().set_value(action)
+        # Targets on the integer grid of physics steps: t + duration accumulated in floats
+        # lands a hair off the plant's step times and then runs 0 or 2 steps (8 in 20 000).
+        self._physics_steps += int(round(duration / self._time_step))
         try:
-            self.simulator.AdvanceTo(self.context.get_time() + duration)
+            self.simulator.AdvanceTo(self._physics_steps * self._time_step)
         except RuntimeError:
             return False
         return True

@@ -4,8 +4,9 @@
         [--difficulties 0,0.5,1] [--episodes 16] [--out runs/teacher/eval.json]
 
 Every episode runs the deterministic policy (the Gaussian mean) in the training env with its
-domain randomization, on a fresh tile at the given difficulty; success = the base ends within
-the env's success_radius (0.5 m) of the target. Prints a markdown table and writes JSON.
+domain randomization, on a fresh tile at the given difficulty, one episode per env; success =
+the base ends within the env's success_radius (0.5 m) of the target. Prints a markdown table
+and writes JSON.
 """
 import argparse
 import dataclasses
@@ -23,26 +24,33 @@ if str(REPO) not in sys.path:
 
 def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
              seed: int = 123) -> dict:
+    """The first episode of every env counts (envs that fail early would otherwise finish
+    more episodes than the ones that run the full 8 s)."""
     import torch
 
     from leeps_drake.env import LeepsEnv
     env_cfg = checkpoint.env_config
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1)
-    cfg = dataclasses.replace(env_cfg, num_envs=num_envs, seed=seed, curriculum=cur)
-    env = LeepsEnv(cfg)
     teacher = checkpoint.teacher
-    obs = env.reset()
     successes, traversed = [], []
+    round_ = 0
     while len(successes) < episodes:
-        with torch.no_grad():
-            a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                            estimated_priv=False, adapted_latent=False).numpy()
-        obs, _, done, info = env.step(a)
-        if done.any():
-            k = int(done.sum())
-            successes += [info["episode"]["success"]] * k
-            traversed += [info["episode"]["traversed"]] * k
+        n = min(num_envs, episodes - len(successes))
+        cfg = dataclasses.replace(env_cfg, num_envs=n, seed=seed + round_, curriculum=cur)
+        env = LeepsEnv(cfg)
+        obs = env.reset()
+        finished = np.zeros(n, bool)
+        while not finished.all():
+            with torch.no_grad():
+                a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
+                                estimated_priv=False, adapted_latent=False).numpy()
+            obs, _, done, _ = env.step(a)
+            first = done & ~finished
+            successes += env.last_success[first].tolist()
+            traversed += env.last_traversed[first].tolist()
+            finished |= done
+        round_ += 1
     return {"kind": kind, "difficulty": difficulty, "episodes": len(successes),
             "success": float(np.mean(successes)), "traversed": float(np.mean(traversed))}
 

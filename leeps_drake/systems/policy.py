@@ -58,7 +58,8 @@ class PolicySystem(LeafSystem):
     contact_results: the plant's contact results (foot contacts of the privileged state).
     action: 12 residual joint angles, policy order; connect to PdController's action input.
     Discrete state: [action (12), proprio history (H * 46), episode time (1)], updated every
-    control_dt. Environment factors are the nominal ones (no randomization in this diagram).
+    control_dt. Environment factors are the nominal ones (no randomization in this diagram)
+    with an action latency of one control step (see _update).
     """
 
     def __init__(self, *, checkpoint: PolicyCheckpoint, plant, handles, target):
@@ -123,10 +124,14 @@ class PolicySystem(LeafSystem):
                 forces[ia] -= info.contact_force()
         contact[0] = np.linalg.norm(forces, axis=1) > 1.0
         priv = np.zeros((1, obs_mod.PRIV_SIZE))
-        obs_mod.write_priv(priv, R, v_w, contact, np.array([scan[self._base_dot]]),
+        height = scan[self._base_dot] + self._cfg.scan.terrain_offset
+        obs_mod.write_priv(priv, R, v_w, contact, np.array([height]),
                            self._target[:, 2] - p[:, 2])
         factors = np.zeros((1, obs_mod.FACTOR_SIZE))
-        obs_mod.write_factors(factors, np.zeros(1), np.ones((1, 12)), np.ones(1), np.zeros(1))
+        # Latency 1: a periodic update at t changes the action the plant's step at t has
+        # already read (simultaneous discrete updates see the old state), so this diagram acts
+        # one control step late, as the env does with latency_steps = 1.
+        obs_mod.write_factors(factors, np.zeros(1), np.ones((1, 12)), np.ones(1), np.ones(1))
         if t == 0.0:
             history[:] = proprio[:, None, :]
         else:
@@ -142,7 +147,7 @@ class PolicySystem(LeafSystem):
                                        adapted_latent=False).numpy()[0]
         x[:12] = action
         x[12:12 + H * P] = history.ravel()
-        x[-1] = t + self._dt
+        x[-1] = min(t + self._dt, self._cfg.episode_length)
 
     def _calc_action(self, context, output: BasicVector):
         output.SetFromVector(context.get_discrete_state(self._xd).get_value()[:12])
