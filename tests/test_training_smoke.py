@@ -90,3 +90,45 @@ def test_simulate_rejects_a_file_that_is_not_a_checkpoint(tmp_path, capsys):
         simulate.main(["--policy", str(bogus), "--duration", "0.1"])
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bogus.pt" in err[0]
+
+
+def test_policy_system_matches_the_env(smoke_run):
+    """The teacher in a Drake diagram (PolicySystem + ScanDotSensor) moves the robot as it does
+    in the training env with the same tile, no randomization and the diagram's 1-step latency."""
+    import dataclasses
+
+    from pydrake.systems.analysis import Simulator
+
+    from leeps_drake.config import TerrainConfig
+    from leeps_drake.env import LeepsEnv
+    from leeps_drake.scene import build_scene
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ck = load_policy_checkpoint(smoke_run / "last.pt")
+    ec = ck.env_config
+    still = dataclasses.replace(ec.randomization, added_mass=[0.0, 0.0],
+                                motor_strength=[1.0, 1.0], friction=[1.0, 1.0],
+                                latency_steps=[1, 1], xy_noise=0.0, yaw_noise=0.0,
+                                joint_noise=0.0)
+    cur = dataclasses.replace(ec.curriculum, kinds=["flat"], eval_difficulty=0.0)
+    env = LeepsEnv(dataclasses.replace(ec, num_envs=1, randomization=still, curriculum=cur))
+    obs = env.reset()
+    t = ck.teacher
+    steps, in_env = 15, []
+    for _ in range(steps):
+        a = t.act(t.normalize({g: obs[g] for g in t.obs_sizes}), estimated_priv=False,
+                  adapted_latent=False).numpy()
+        obs, *_ = env.step(a)
+        in_env.append(env.q_full[0, 4:7].copy())
+    scene = build_scene(dataclasses.replace(ec.scene, terrain=TerrainConfig(kind="flat")),
+                        tile=env.tiles[0], policy=ck)
+    sim = Simulator(scene.diagram)
+    ctx = sim.get_mutable_context()
+    scene.set_start(ctx)
+    sim.Initialize()
+    pc = scene.plant.GetMyContextFromRoot(ctx)
+    in_diagram = []
+    for k in range(steps):
+        sim.AdvanceTo(ec.control_dt * (k + 1))
+        in_diagram.append(scene.plant.GetPositions(pc)[4:7].copy())
+    # Measured: <= 1.2 mm (box vs convex-hull terrain contact); the robot moves ~4 cm.
+    np.testing.assert_allclose(np.array(in_diagram), np.array(in_env), atol=5e-3)
