@@ -76,13 +76,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--terrain", default="flat")
     ap.add_argument("--difficulty", type=float, default=0.5)
-    ap.add_argument("--seconds", type=float, default=3.0)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--repeats", type=int, default=9)
     args = ap.parse_args()
     print(f"terrain {args.terrain} d={args.difficulty}, {args.seconds} s sim per run, "
           f"median of {args.repeats}")
     print(f"{'dt':>6} {'bare steps/s':>13} {'bare RTF':>9} {'ours steps/s':>13} {'ours RTF':>9} "
-          f"{'ours/bare':>9}")
+          f"{'ours/bare':>9}  {'pairwise ratio min..max':>24}")
     for dt in (0.005, 0.01, 0.02):
         config = SceneConfig(physics=PhysicsConfig(time_step=dt),
                              terrain=TerrainConfig(kind=args.terrain, difficulty=args.difficulty))
@@ -93,7 +93,10 @@ def main():
                 res[name].append(run_once(factory, config, tile, args.seconds))
         b = np.median(np.array(res["bare"]), axis=0)
         o = np.median(np.array(res["ours"]), axis=0)
-        print(f"{dt:6.3f} {b[1]:13.0f} {b[0]:9.1f} {o[1]:13.0f} {o[0]:9.1f} {o[1] / b[1]:9.3f}")
+        # Each repeat runs bare then ours back to back: their ratio shows the machine's noise.
+        pair = np.array(res["ours"])[:, 1] / np.array(res["bare"])[:, 1]
+        print(f"{dt:6.3f} {b[1]:13.0f} {b[0]:9.1f} {o[1]:13.0f} {o[0]:9.1f} {o[1] / b[1]:9.3f}"
+              f"  {pair.min():11.3f} .. {pair.max():.3f}")
 
 
 if __name__ == "__main__":
