@@ -108,7 +108,10 @@ def main(argv=None):
         if args.resume is not None:
             extra = runner.resume(run_dir / "last.pt")
             if "curriculum" in extra:
-                env.load_curriculum_state(extra["curriculum"])
+                try:
+                    env.load_curriculum_state(extra["curriculum"])
+                except ValueError as e:  # kinds or levels changed in the config
+                    print(f"train.py: warning: curriculum levels restart: {e}", flush=True)
         while runner.iteration < cfg.iterations:
             runner.learn(min(cfg.plot_every, cfg.iterations - runner.iteration))
             _plot(run_dir)

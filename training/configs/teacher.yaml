@@ -17,9 +17,11 @@ env:
     # shaping and normalization terms); triple the pull toward the goal.
     exploration: 3.0
   curriculum:
-    # Blocks of envs per kind; every env starts at level 0 (difficulty 0).
-    kinds: [flat, rough, slope, stairs, barrier, gap, tunnel, log_bridge, stepping_stones,
-            rock_jumbles]
+    # Blocks of envs per kind; every env starts at level 0 (difficulty 0). Walking terrains
+    # first (issue 5): with all ten kinds from the start, falls into the parkour tiles' pits
+    # (termination -10) taught caution; after 1.7M samples no episode reached its target.
+    # The parkour kinds join once these succeed.
+    kinds: [flat, rough, slope, stairs]
     num_levels: 10
     max_init_level: 0
 teacher:
