@@ -75,8 +75,11 @@ def serve_common(cmd: str, payload, env, conn) -> None:
     if cmd == "curriculum":
         conn.send(env.curriculum.state_dict())
     elif cmd == "load_curriculum":
-        env.curriculum.load_state_dict(payload)
-        conn.send(None)
+        try:
+            env.curriculum.load_state_dict(payload)
+            conn.send(None)
+        except ValueError as e:  # the learner decides; the worker stays up
+            conn.send(str(e))
     elif cmd == "timing":
         conn.send(dict(getattr(env, "timing", {}),
                        solver_failures=getattr(env, "solver_failures", 0)))
@@ -137,8 +140,9 @@ class WorkerPool:
                              f"{len(self._conns)} workers (resume with the same --workers)")
         for c, s in zip(self._conns, states):
             c.send(("load_curriculum", s))
-        for c in self._conns:
-            c.recv()
+        errors = [e for e in (c.recv() for c in self._conns) if e is not None]
+        if errors:
+            raise ValueError(errors[0])
 
     def _stop_workers(self) -> None:
         for c in self._conns:
