@@ -24,6 +24,17 @@ def read_progress(csv_path: str | Path) -> dict[str, list[float]]:
             for c in columns}
 
 
+def _smooth(values: list[float], window: int = 25) -> list[float]:
+    """Trailing mean over the last `window` finite values (logged episode means are noisy)."""
+    out, recent = [], []
+    for v in values:
+        if not math.isnan(v):
+            recent.append(v)
+            recent = recent[-window:]
+        out.append(sum(recent) / len(recent) if recent else math.nan)
+    return out
+
+
 def plot_progress(csv_path: str | Path, out_path: str | Path | None = None,
                   columns: list[str] | None = None, x: str = "samples") -> Path:
     """One panel per column against `x` (default: the standard panels plus every Episode/
@@ -32,7 +43,8 @@ def plot_progress(csv_path: str | Path, out_path: str | Path | None = None,
     data = read_progress(csv_path)
     if columns is None:
         columns = [c for c in DEFAULT_PANELS if c in data]
-        columns += sorted(c for c in data if c.startswith("Episode/"))
+        columns += sorted(c for c in data if c.startswith("Episode/") or
+                          c.startswith("Log/level/"))
     missing = [c for c in [x, *columns] if c not in data]
     if missing:
         raise ValueError(f"{csv_path} has no columns {missing}; it has {sorted(data)}")
@@ -40,7 +52,8 @@ def plot_progress(csv_path: str | Path, out_path: str | Path | None = None,
     nrows = max(1, math.ceil(len(columns) / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.5 * ncols, 3.0 * nrows), squeeze=False)
     for ax, name in zip(axes.flat, columns):
-        ax.plot(data[x], data[name], linewidth=1.0)
+        ax.plot(data[x], data[name], linewidth=0.6, alpha=0.35)
+        ax.plot(data[x], _smooth(data[name]), linewidth=1.4, color="C0")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel(x, fontsize=8)
         ax.grid(alpha=0.3)
