@@ -234,9 +234,13 @@ class PPO:
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        """Restores the optimizers and the adapted learning rate (not the config's initial one)."""
-        self.learning_rate = float(state["learning_rate"])
+        """Restores the optimizers and the adapted learning rate (not the config's initial one);
+        with a fixed schedule the config's rate applies, so a resume can change it."""
         self.optimizer.load_state_dict(state["optimizer"])
+        self.learning_rate = (float(state["learning_rate"]) if self.cfg.schedule == "adaptive"
+                              else self.cfg.learning_rate)
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.learning_rate
         if self.estimator_optimizer is not None:
             self.estimator_optimizer.load_state_dict(state["estimator_optimizer"])
         if self.adaptation_optimizer is not None:
