@@ -43,3 +43,21 @@ def test_roa_regularization_zero_when_latents_match_and_gradient_to_priv_only():
     z2 = torch.zeros(2, 2, requires_grad=True)
     reg2 = roa_regularization(z2, torch.tensor([[3.0, 4.0], [0.0, 1.0]]))
     assert reg2.item() == pytest.approx((5.0 + 1.0) / 2)  # plain L2 norm, not squared
+
+
+@pytest.mark.parametrize("schedule, expected", [("fixed", 2e-4), ("adaptive", 3e-4)])
+def test_resume_learning_rate(schedule, expected):
+    """A fixed schedule resumes at the config's rate (so a resume can lower it); an adaptive one
+    keeps the rate it had adapted to."""
+    import dataclasses
+
+    from leeps_drake.policies.actor_critic import PolicyConfig, TeacherActorCritic
+    from training.ppo import PPO, PPOConfig
+    sizes = {"proprio": 4, "priv": 2, "scan": 3, "apex": 2, "factors": 2}
+    ac = TeacherActorCritic(sizes, 2, PolicyConfig())
+    roa = dataclasses.replace(PPOConfig().roa, enabled=False)
+    saved = PPO(ac, PPOConfig(schedule=schedule, learning_rate=3e-4, roa=roa)).state_dict()
+    resumed = PPO(ac, PPOConfig(schedule=schedule, learning_rate=2e-4, roa=roa))
+    resumed.load_state_dict(saved)
+    assert resumed.learning_rate == pytest.approx(expected)
+    assert resumed.optimizer.param_groups[0]["lr"] == pytest.approx(expected)
