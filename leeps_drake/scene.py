@@ -35,12 +35,11 @@ class Scene:
     depth: object = None  # (RgbdSensor, DepthPreprocessor) or None
     meshcat_visualizer: object = None
 
-    def start_positions(self, x_offset=(0.0, 0.0), yaw_offset: float = 0.0) -> np.ndarray:
+    def start_positions(self) -> np.ndarray:
         """Plant q for the tile's start pose, base `spawn_height` above the ground there."""
         x, y, z, yaw = self.tile.start_xyz_yaw
-        return standing_positions(self.plant, self.handles,
-                                  [x + x_offset[0], y + x_offset[1],
-                                   z + self.config.spawn_height], yaw + yaw_offset)
+        return standing_positions(self.plant, self.handles, [x, y, z + self.config.spawn_height],
+                                  yaw)
 
     def set_start(self, root_context) -> None:
         """Puts the robot at the tile's start, joints at the default pose, at rest."""

@@ -1,5 +1,4 @@
 """Chunked rollout workers: workers that act themselves hand back a chunk PPO can use as is."""
-import dataclasses
 import sys
 from pathlib import Path
 

@@ -1,0 +1,112 @@
+"""Configuration of the batched training environment (leeps_drake/env.py's LeepsEnv).
+
+Rewards are weights by term name (leeps_drake/rewards.py); every other knob is a field with its
+unit. Loaded with leeps_drake.config.load_config; validate() runs after loading.
+"""
+from dataclasses import dataclass, field
+
+from leeps_drake import rewards as rew
+from leeps_drake.config import SceneConfig
+from leeps_drake.systems.depth_camera import DepthCameraConfig
+from leeps_drake.systems.scan_dots import ScanDotConfig
+from leeps_drake.terrain.generators import GENERATORS
+from leeps_drake.terrain.heightmap import GridSpec
+from leeps_drake.terrain.tile import TILE_GRID
+
+
+def default_reward_weights() -> dict[str, float]:
+    return {
+        "task": 10.0, "exploration": 1.0, "stall": -1.0, "termination": -10.0,
+        "feet_contact_forces": -0.01, "slip": -0.1, "swing": -1.0, "check_contact": -0.5,
+        "stumble": -1.0, "collision": -1.0, "feet_edge": -1.0,
+        "action_rate": -0.01, "dof_error": -0.05, "torques": -1e-4,
+        "lin_vel_z": -1.0, "ang_vel_xy": -0.05, "orientation": -1.0,
+    }
+
+
+@dataclass
+class RandomizationConfig:
+    """Per-episode domain randomization and reset noise (anchor_facts.md section 9)."""
+
+    added_mass: list[float] = field(default_factory=lambda: [0.0, 3.0])  # [kg] trunk, EP
+    motor_strength: list[float] = field(default_factory=lambda: [0.8, 1.2])  # [-] per joint
+    friction: list[float] = field(default_factory=lambda: [0.6, 1.5])  # [-] combined, < 2
+    latency_steps: list[int] = field(default_factory=lambda: [0, 1])  # [control steps]
+    xy_noise: float = 0.2  # [m] start position, uniform +-
+    yaw_noise: float = 0.3  # [rad] start heading, uniform +-
+    joint_noise: float = 0.1  # [rad] start joint angles, uniform +-
+
+
+@dataclass
+class TerminationConfig:
+    max_roll: float = 1.0  # [rad]
+    max_pitch: float = 1.5  # [rad] (EP); climbing a 0.7 m barrier pitches the base ~1.1 rad
+    min_base_height: float = 0.12  # [m] base above the ground under it
+    lateral_margin: float = 1.5  # [m] farther than this off the start-target line is off course
+
+
+@dataclass
+class CurriculumConfig:
+    kinds: list[str] = field(default_factory=lambda: ["flat", "rough", "slope", "stairs"])
+    num_levels: int = 10
+    max_init_level: int = 0  # paper: robots start at the easiest level
+    tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
+    # >= 0: every tile at this difficulty and no level changes (evaluation); < 0: curriculum.
+    eval_difficulty: float = -1.0
+
+    def validate(self):
+        # An unknown kind would otherwise surface only when an env of that block first resets
+        # (inside a worker process, or never if no env is assigned to it).
+        unknown = [k for k in self.kinds if k not in GENERATORS]
+        if unknown:
+            raise ValueError(f"unknown terrain kind(s) {', '.join(unknown)} in curriculum.kinds; "
+                             f"known: {', '.join(GENERATORS)}")
+        if not self.kinds:
+            raise ValueError("curriculum.kinds is empty")
+
+
+@dataclass
+class EnvConfig:
+    """The training environment."""
+
+    num_envs: int = 16
+    seed: int = 0
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    control_dt: float = 0.02  # [s] policy period (50 Hz)
+    episode_length: float = 8.0  # [s] T_episode
+    task_start: float = 6.0  # [s] T_task
+    success_radius: float = 0.5  # [m] episode counts as a success within this of the target
+    history_length: int = 10  # proprio frames for the adaptation/estimation modules
+    terrain_pool_size: int = 160  # boxes per env; the largest tile must fit
+    scan: ScanDotConfig = field(default_factory=ScanDotConfig)
+    rewards: dict[str, float] = field(default_factory=default_reward_weights)
+    reward_params: rew.RewardParams = field(default_factory=rew.RewardParams)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    # Depth frames (obs group "depth", out_height * out_width, normalized) for DAgger: rendered
+    # for every env at depth.update_rate, delayed by depth.latency_frames frames.
+    depth_enabled: bool = False
+    depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
+
+    def validate(self):
+        rew.check_weights(self.rewards)
+        self.curriculum.validate()
+        if self.task_start >= self.episode_length:
+            raise ValueError("task_start must be < episode_length")
+        if round(self.control_dt / self.scene.physics.time_step, 6) % 1:
+            raise ValueError("control_dt must be a multiple of scene.physics.time_step")
+        if self.depth_enabled and round(1.0 / (self.depth.update_rate * self.control_dt), 6) % 1:
+            raise ValueError("depth.update_rate must divide the policy rate 1/control_dt")
+
+
+COURSE_LENGTH = 26.0  # [m] of map along x when the curriculum includes the combined course
+
+
+def env_grid(kinds) -> GridSpec:
+    """The map grid shared by all envs: TILE_GRID, or longer along x for the course."""
+    g = TILE_GRID
+    if "course" not in kinds:
+        return g
+    return GridSpec(g.x0, g.y0, int(round(COURSE_LENGTH / g.resolution)) + 1, g.ny,
+                    g.resolution)
