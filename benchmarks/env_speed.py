@@ -2,6 +2,7 @@
 
     python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
 
+"bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
 random actions U(-1, 1), auto-resets), or ProcessVecEnv with the N envs split over 2 worker
 processes. "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
@@ -173,6 +174,9 @@ def main():
     runs = {("bare", 1, 1): bare.step}
     to_close = []
     for n in args.envs:
+        # n bare plants stepped in turn: what Drake alone costs with n worlds in one process.
+        plants = [BarePlant(base, args.kind, seed=k) for k in range(n)]
+        runs[("bareN", n, 1)] = lambda plants=plants: [p.step() for p in plants]
         cfg = dataclasses.replace(base, num_envs=n)
         env = LeepsEnv(cfg)
         env.reset()
@@ -196,13 +200,19 @@ def main():
     busy_one, busy_scaling = busy_loop_scaling(ctx, args.busy_seconds)
 
     print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s")
-    print(f"{'envs':>5} {'procs':>5} {'env-steps/s':>12} {'per proc':>9} {'x bare':>7}  goal")
+    print(f"{'envs':>5} {'procs':>5} {'env-steps/s':>12} {'per proc':>9} {'x bare':>7} "
+          f"{'x bare*n':>9}  goal")
     for (name, n, procs), rate in med.items():
         if name != "env":
             continue
         goal = ">= 0.85 (per core)" if procs == 1 else (
             f">= 1.8 (busy-loop ceiling here {busy_scaling:.2f})")
-        print(f"{n:5d} {procs:5d} {rate:12.0f} {rate / procs:9.0f} {rate / bare_rate:7.2f}  {goal}")
+        print(f"{n:5d} {procs:5d} {rate:12.0f} {rate / procs:9.0f} {rate / bare_rate:7.2f} "
+              f"{rate / med[('bareN', n, 1)]:9.2f}  {goal}")
+    for n in args.envs:
+        r = med[("bareN", n, 1)]
+        print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "
+              f"bare plant): the cost of {n} Drake worlds in turn")
     print(f"busy loop: 1 process {busy_one:.2f} s; 2 processes give {busy_scaling:.2f}x the "
           f"throughput")
     n_rss = max(args.envs)
