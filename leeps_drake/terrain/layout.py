@@ -86,6 +86,41 @@ def stack(boxes: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array([b[2] for b in boxes], dtype=float).reshape(-1, 3, 3))
 
 
+def merge_coplanar(boxes: list, tol: float = 1e-9) -> list:
+    """Fuses axis-aligned boxes that touch along x or y and share the other two extents, and
+    drops those inside another.
+
+    Two ground slabs that abut at the same height leave a seam whose edge contact normals point
+    back against a foot sliding over it: at dt 0.02 a foot sphere sinks about a centimetre and
+    snags there (our first teacher stopped at the seam 1.5 m ahead on flat ground). The union,
+    and so every height and ceiling map, is unchanged; rotated boxes are kept as they are.
+    """
+    rotated = [b for b in boxes if not np.array_equal(b[2], IDENTITY)]
+    lohi = [np.concatenate([c - 0.5 * s, c + 0.5 * s]) for c, s, R in boxes
+            if np.array_equal(R, IDENTITY)]
+    # A box inside another (a zero-height rough cell in its slab) only adds seams.
+    lohi = [b for k, b in enumerate(lohi) if not any(
+        np.all(a[:3] <= b[:3] + tol) and np.all(b[3:] <= a[3:] + tol)
+        and (j < k or not np.all(np.abs(a - b) <= tol)) for j, a in enumerate(lohi) if j != k)]
+    merged = True
+    while merged:
+        merged = False
+        for axis in (0, 1):
+            others = [k for k in range(3) if k != axis]
+            key = lambda b: tuple(np.round(np.r_[b[others], b[[k + 3 for k in others]]], 9))
+            lohi.sort(key=lambda b: (key(b), b[axis]))
+            out = [lohi[0]] if lohi else []
+            for b in lohi[1:]:
+                a = out[-1]
+                if key(a) == key(b) and b[axis] <= a[axis + 3] + tol:
+                    a[axis + 3] = max(a[axis + 3], b[axis + 3])
+                    merged = True
+                else:
+                    out.append(b)
+            lohi = out
+    return [(0.5 * (b[:3] + b[3:]), b[3:] - b[:3], IDENTITY) for b in lohi] + rotated
+
+
 def obstacle(boxes: list, length: float, critical_name: str,
              critical_dimension: float) -> Obstacle:
     """An Obstacle from a list of (centre, size, R) triples (may be empty: a gap)."""
@@ -117,7 +152,7 @@ def assemble_tile(kind: str, difficulty: float, obstacles: list[Obstacle],
     x_max = g.x0 + (g.nx - 1) * g.resolution
     grid = g if end <= x_max else GridSpec.covering(
         g.x0, end + layout.grid_margin, g.y0, g.y0 + (g.ny - 1) * g.resolution, g.resolution)
-    centers, sizes, rotations = stack(boxes)
+    centers, sizes, rotations = stack(merge_coplanar(boxes))
     return Tile(kind=kind, difficulty=float(difficulty), box_centers=centers, box_sizes=sizes,
                 box_rotations=rotations, start_xyz_yaw=np.zeros(4), target=target,
                 critical_name=critical_name, critical_dimension=float(critical_dimension),

@@ -4,8 +4,9 @@ import pytest
 
 from leeps_drake.terrain.heightmap import (GridSpec, box_corners, box_planes,
                                            rasterize_boxes, rasterize_polytopes)
-from leeps_drake.terrain.layout import (LAYOUT, assemble_tile, obstacle, rot_rpy, rot_y, slab,
-                                        top_height)
+from leeps_drake.terrain.generators import GENERATORS, make_tile
+from leeps_drake.terrain.layout import (LAYOUT, assemble_tile, column, merge_coplanar, obstacle,
+                                        rot_rpy, rot_y, slab, stack, top_height)
 from leeps_drake.terrain.tile import TILE_GRID
 
 
@@ -47,3 +48,31 @@ def test_assemble_puts_platforms_around_the_obstacles():
     assert long.num_boxes == 2 + 12 + 11  # platforms, bumps, spacers
     assert long.grid.nx > TILE_GRID.nx and long.grid.ny == TILE_GRID.ny
     assert long.grid.xs[-1] >= long.box_centers[-1, 0] + 0.5 * long.box_sizes[-1, 0]
+
+
+def test_coplanar_slabs_fuse_and_buried_boxes_go():
+    """Abutting ground slabs leave seams that snag a sliding foot: flat ground is one box."""
+    boxes = [slab(-1.0, 1.5, 2.4), slab(1.5, 4.5, 2.4), slab(4.5, 7.0, 2.4),
+             column(2.0, 2.3, -0.3, 0.0, 0.0),  # inside the slab (a zero-height rough cell)
+             column(2.0, 2.3, 0.0, 0.3, 0.1), column(2.3, 2.6, 0.0, 0.3, 0.1),  # one row
+             (np.array([3.0, 0.0, 0.2]), np.ones(3) * 0.2, rot_y(-0.3))]
+    merged = merge_coplanar(boxes)
+    assert len(merged) == 3
+    np.testing.assert_allclose(merged[0][1], [8.0, 2.4, 1.0])
+    assert any(np.allclose(s, [0.6, 0.3, 1.1]) for _, s, _ in merged)
+    assert make_tile("flat", 0.5, np.random.default_rng(0)).num_boxes == 1
+
+
+@pytest.mark.parametrize("kind", sorted(GENERATORS))
+def test_merging_keeps_every_tile_map(kind):
+    from leeps_drake.terrain import layout
+    tile = make_tile(kind, 0.7, np.random.default_rng(3))
+    keep = layout.merge_coplanar
+    try:
+        layout.merge_coplanar = lambda b: b
+        raw = make_tile(kind, 0.7, np.random.default_rng(3))
+    finally:
+        layout.merge_coplanar = keep
+    assert tile.num_boxes <= raw.num_boxes
+    np.testing.assert_allclose(tile.height, raw.height, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tile.ceiling, raw.ceiling, rtol=0, atol=1e-12)
