@@ -177,6 +177,12 @@ class OnPolicyRunner:
             counts[key] = counts.get(key, 0.0) + 1
 
     # ------------------------------------------------------------------------------ training
+    stop_requested = False
+
+    def request_stop(self) -> None:
+        """Ends learn() after the iteration in progress (a signal handler may call it)."""
+        self.stop_requested = True
+
     def learn(self, num_iterations: int) -> None:
         if self._logger is None:
             self._logger = ProgressLogger(self.run_dir, tensorboard=self.cfg.runner.tensorboard,
@@ -185,7 +191,11 @@ class OnPolicyRunner:
             self._ingest(self.env.reset())
             self._env_started = True
         steps = self.cfg.ppo.num_steps_per_env * self.env.num_envs
+        ran = 0
         for _ in range(num_iterations):
+            if self.stop_requested:
+                break
+            ran += 1
             start = time.perf_counter()
             sums, counts = {}, {}
             reward_sum = self._collect(sums, counts)
@@ -203,7 +213,7 @@ class OnPolicyRunner:
                 self.save(self.run_dir / "best.pt")
             if self.iteration % self.cfg.runner.save_every == 0:
                 self.save(self.run_dir / "last.pt")
-        if num_iterations > 0 and self.iteration % self.cfg.runner.save_every != 0:
+        if ran > 0 and self.iteration % self.cfg.runner.save_every != 0:
             self.save(self.run_dir / "last.pt")  # the final state, unless just written
 
     def _log(self, losses, sums, counts, step_reward, collect_s, update_s) -> None:

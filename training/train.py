@@ -16,6 +16,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import shlex
+import signal  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
@@ -112,9 +113,14 @@ def main(argv=None):
                     env.load_curriculum_state(extra["curriculum"])
                 except ValueError as e:  # kinds or levels changed in the config
                     print(f"train.py: warning: curriculum levels restart: {e}", flush=True)
-        while runner.iteration < cfg.iterations:
+        # SIGTERM (kill PID) ends the run after the current iteration, with last.pt written.
+        signal.signal(signal.SIGTERM, lambda *_: runner.request_stop())
+        while runner.iteration < cfg.iterations and not runner.stop_requested:
             runner.learn(min(cfg.plot_every, cfg.iterations - runner.iteration))
             _plot(run_dir)
+        if runner.stop_requested:
+            print(f"train.py: stopped at iteration {runner.iteration}; resume with --resume "
+                  f"{run_dir}", flush=True)
     finally:
         env.close()
 

@@ -59,3 +59,21 @@ def test_resume_rejects_a_different_env(tmp_path):
     cfg = toy_teacher_config(other_env.cfg, num_steps_per_env=8, hidden=16)
     with pytest.raises(ValueError, match="was trained on obs_sizes"):
         OnPolicyRunner(other_env, cfg, tmp_path / "other").resume(tmp_path / "last.pt")
+
+
+def test_stop_request_ends_after_the_iteration_and_saves(tmp_path):
+    """train.py's SIGTERM handler calls request_stop(): the iteration in progress finishes and
+    last.pt holds it, so a stopped run resumes where it stopped."""
+    runner = make_runner(tmp_path)  # save_every 2
+    update = runner.ppo.update
+
+    def update_then_signal(storage, iteration):
+        if iteration == 2:  # the third iteration
+            runner.request_stop()
+        return update(storage, iteration)
+    runner.ppo.update = update_then_signal
+    runner.learn(6)
+    assert runner.iteration == 3
+    resumed, _ = OnPolicyRunner.from_checkpoint(ToyPointMassEnv(ENV), tmp_path / "last.pt",
+                                                tmp_path)
+    assert resumed.iteration == 3

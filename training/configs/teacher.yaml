@@ -17,11 +17,13 @@ env:
     # shaping and normalization terms); triple the pull toward the goal.
     exploration: 3.0
   curriculum:
-    # Blocks of envs per kind; every env starts at level 0 (difficulty 0). Walking terrains
-    # first (issue 5): with all ten kinds from the start, falls into the parkour tiles' pits
-    # (termination -10) taught caution; after 1.7M samples no episode reached its target.
-    # The parkour kinds join once these succeed.
-    kinds: [flat, rough, slope, stairs]
+    # Blocks of envs per kind (4 each); every env starts at level 0 (difficulty 0). Until
+    # 5.4M samples only the walking kinds trained: with all ten from the start (first 1.7M
+    # samples) no episode reached its target. The cause was found at 5.4M: seams between
+    # abutting ground boxes snagged the feet (the robots stopped 1.5 m out, where every
+    # obstacle begins); with the boxes fused, the parkour kinds rejoin.
+    kinds: [flat, rough, slope, stairs, rock_jumbles, stepping_stones, tunnel, barrier, gap,
+            log_bridge]
     num_levels: 10
     max_init_level: 0
 teacher:
