@@ -1,0 +1,30 @@
+"""training/report.py: trailing success, first time past a threshold, time shares."""
+import csv
+import math
+
+import numpy as np
+
+from training.report import report, trailing_mean
+
+
+def test_trailing_mean_waits_for_a_full_window_and_skips_gaps():
+    out = trailing_mean([1.0, math.nan, 0.0, 1.0, 1.0], 3)
+    assert np.isnan(out[:3]).all()
+    np.testing.assert_allclose(out[3:], [2 / 3, 2 / 3])
+
+
+def test_report_finds_when_flat_success_passed_0_8(tmp_path):
+    names = ["iteration", "samples", "wall_time", "collection_time", "update_time",
+             "samples_per_s", "Episode/success/flat", "Log/level/flat", "Log/max_level/flat"]
+    with (tmp_path / "progress.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        for i in range(20):
+            w.writerow([i, 100 * (i + 1), 10.0 * (i + 1), 7.5, 2.5, 10.0,
+                        1.0 if i >= 10 else 0.0, i / 10, i // 5])
+    text = report(tmp_path, window=4)
+    assert "2.00 h" not in text and "collection 75%, PPO update 25%" in text
+    row = next(line for line in text.splitlines() if line.startswith("| flat"))
+    # mean of the last 4 >= 0.8 first at iteration 13: 140 s (2 min), 1400 samples
+    assert row.split("|")[5].strip() == "2 min, 0.00M"
+    assert row.split("|")[8].strip() == "3"

@@ -1,0 +1,99 @@
+"""The figures a training run is judged by, read from its progress.csv.
+
+    python -m training.report RUN_DIR [--since ITERATION] [--window 50]
+
+Prints samples, learn() wall time (restarts excluded), samples/s, the share of wall time in
+collection (simulation + policy inference in the workers) against the PPO update, and per
+terrain kind: the best and latest trailing mean of the training success rate (episodes that end
+within the success radius of their target, at the env's own curriculum level), the wall time and
+samples at which that mean first reached 0.5 and 0.8, and the mean and highest curriculum level.
+Success here is measured under the training curriculum; training/evaluate.py measures it at a
+fixed difficulty.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from training.plots import read_progress
+
+
+def trailing_mean(values, window: int) -> np.ndarray:
+    """Mean of the last `window` finite values at each row (nan until there are `window`)."""
+    out, recent = np.full(len(values), math.nan), []
+    for i, v in enumerate(values):
+        if not math.isnan(v):
+            recent = (recent + [v])[-window:]
+        if len(recent) == window:
+            out[i] = sum(recent) / window
+    return out
+
+
+def first_reaching(smoothed: np.ndarray, threshold: float) -> int | None:
+    hits = np.flatnonzero(smoothed >= threshold)
+    return int(hits[0]) if len(hits) else None
+
+
+def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
+    cols = {k: np.asarray(v) for k, v in read_progress(run_dir / "progress.csv").items()}
+    keep = cols["iteration"] >= since
+    cols = {k: v[keep] for k, v in cols.items()}
+    if not keep.any():
+        raise ValueError(f"no iterations at or after {since} in {run_dir / 'progress.csv'}")
+    wall, samples = cols["wall_time"], cols["samples"]
+    w0, s0 = wall[0] - cols["collection_time"][0] - cols["update_time"][0], samples[0] - (
+        samples[1] - samples[0] if len(samples) > 1 else 0)
+    span_s, span_n = wall[-1] - w0, samples[-1] - s0
+    collect, update = cols["collection_time"].sum(), cols["update_time"].sum()
+    lines = [
+        f"iterations {int(cols['iteration'][0])}..{int(cols['iteration'][-1])}: "
+        f"{span_n / 1e6:.2f}M samples in {span_s / 3600:.2f} h of learn() wall time "
+        f"({span_n / span_s:.0f} samples/s; per-iteration median "
+        f"{np.median(cols['samples_per_s']):.0f})",
+        f"wall time share: collection {collect / (collect + update):.0%}, "
+        f"PPO update {update / (collect + update):.0%}",
+        f"success = trailing mean over {window} iterations with episodes of that kind",
+        "| kind | best success | latest | first >= 0.5 | first >= 0.8 | mean level (latest) "
+        "| highest mean level | highest level |",
+        "|---|---|---|---|---|---|---|---|"]
+    kinds = sorted(k.split("/")[-1] for k in cols if k.startswith("Episode/success/"))
+
+    def at(i):
+        return "--" if i is None else f"{(wall[i] - w0) / 60:.0f} min, {(samples[i] - s0) / 1e6:.2f}M"
+    for kind in kinds:
+        sm = trailing_mean(cols[f"Episode/success/{kind}"], window)
+        if np.all(np.isnan(sm)):
+            lines.append(f"| {kind} | fewer than {window} iterations with its episodes |")
+            continue
+        level = cols.get(f"Log/level/{kind}", np.full(len(sm), math.nan))
+        lm = trailing_mean(level, window)
+        top = cols.get(f"Log/max_level/{kind}", np.full(len(sm), math.nan))
+        finite = ~np.isnan(level)
+        lines.append(
+            f"| {kind} | {np.nanmax(sm):.2f} | {sm[-1]:.2f} | {at(first_reaching(sm, 0.5))} | "
+            f"{at(first_reaching(sm, 0.8))} | "
+            f"{(lm[-1] if finite.any() else math.nan):.1f} | "
+            f"{(np.nanmax(lm) if finite.any() else math.nan):.1f} | "
+            f"{(int(np.nanmax(top)) if np.isfinite(top).any() else '--')} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--since", type=int, default=0, help="first iteration counted")
+    ap.add_argument("--window", type=int, default=50)
+    args = ap.parse_args(argv)
+    if not (args.run_dir / "progress.csv").is_file():
+        raise SystemExit(f"report: error: no progress.csv in {args.run_dir}")
+    try:
+        print(report(args.run_dir, args.since, args.window))
+    except ValueError as e:
+        raise SystemExit(f"report: error: {e}")
+
+
+if __name__ == "__main__":
+    main()
