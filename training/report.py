@@ -37,6 +37,23 @@ def first_reaching(smoothed: np.ndarray, threshold: float) -> int | None:
     return int(hits[0]) if len(hits) else None
 
 
+def _end_to_end(cols) -> list[str]:
+    """From the "clock" column (Unix time per row, where logged): wall time between rows with
+    gaps over 2 minutes (restarts, pauses) dropped, so what learn() leaves out (plots,
+    checkpoints, start-up) counts."""
+    clock = cols.get("clock")
+    if clock is None or np.isfinite(clock).sum() < 2:
+        return []
+    ok = np.isfinite(clock)
+    dt = np.diff(clock[ok])
+    keep = (dt > 0) & (dt < 120.0)
+    samples = np.diff(cols["samples"][ok])[keep].sum()
+    learn = (cols["collection_time"] + cols["update_time"])[ok][1:][keep].sum()
+    wall = dt[keep].sum()
+    return [f"end to end over the {ok.sum()} rows with a clock: {wall / 3600:.2f} h, "
+            f"{samples / wall:.0f} samples/s (learn() was {learn / wall:.0%} of it)"]
+
+
 def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
     cols = {k: np.asarray(v) for k, v in read_progress(run_dir / "progress.csv").items()}
     keep = cols["iteration"] >= since
@@ -55,6 +72,7 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
         f"{np.median(cols['samples_per_s']):.0f})",
         f"wall time share: collection {collect / (collect + update):.0%}, "
         f"PPO update {update / (collect + update):.0%}",
+        *_end_to_end(cols),
         f"success = trailing mean over {window} iterations with episodes of that kind",
         "| kind | best success | latest | first >= 0.5 | first >= 0.8 | mean level (latest) "
         "| highest mean level | highest level |",

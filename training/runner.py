@@ -223,6 +223,7 @@ class OnPolicyRunner:
         row = {"iteration": self.iteration, "samples": self.total_samples,
                "wall_time": self.wall_time, "collection_time": collect_s,
                "update_time": update_s, "samples_per_s": samples_per_s,
+               "clock": time.time(),  # [s] Unix time: end-to-end wall incl. what learn() omits
                "mean_reward": mean_reward, "mean_episode_length": mean_length,
                "mean_step_reward": step_reward}
         row.update({k: sums[k] / counts[k] for k in sums})

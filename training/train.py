@@ -47,7 +47,10 @@ class TrainRunConfig:
     def validate(self):
         if self.rollout not in ("chunked", "lockstep", "serial"):
             raise ValueError(f"unknown rollout {self.rollout!r}; known: chunked, lockstep, serial")
-    plot_every: int = 25  # [iterations] between learning-curve PNG refreshes
+    # [iterations] between learning-curve PNG refreshes. The plot stalls the learner and the
+    # workers: ~4 s for a 6000-iteration progress.csv, so every 20 iterations cost ~20% of
+    # the wall time. Plot rarely; `python -m training.plots RUN_DIR` plots on demand.
+    plot_every: int = 500
 
 
 def parse_args(argv=None):
