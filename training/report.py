@@ -60,6 +60,14 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
     cols = {k: v[keep] for k, v in cols.items()}
     if not keep.any():
         raise ValueError(f"no iterations at or after {since} in {run_dir / 'progress.csv'}")
+    # An iteration over 20x the median took a pause (kill -STOP while benchmarking): its
+    # excess is taken out of the wall time.
+    it_s = cols["collection_time"] + cols["update_time"]
+    paused = it_s > 20.0 * np.median(it_s)
+    excess = np.cumsum(np.where(paused, it_s - np.median(it_s), 0.0))
+    cols["wall_time"] = cols["wall_time"] - excess
+    cols["collection_time"] = np.where(paused, np.median(cols["collection_time"]),
+                                       cols["collection_time"])
     wall, samples = cols["wall_time"], cols["samples"]
     w0, s0 = wall[0] - cols["collection_time"][0] - cols["update_time"][0], samples[0] - (
         samples[1] - samples[0] if len(samples) > 1 else 0)
@@ -73,6 +81,8 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
         f"wall time share: collection {collect / (collect + update):.0%}, "
         f"PPO update {update / (collect + update):.0%}",
         *_end_to_end(cols),
+        *([f"{paused.sum()} paused iteration(s): {excess[-1] / 60:.1f} min taken out"]
+          if paused.any() else []),
         f"success = trailing mean over {window} iterations with episodes of that kind",
         "| kind | best success | latest | first >= 0.5 | first >= 0.8 | mean level (latest) "
         "| highest mean level | highest level |",
