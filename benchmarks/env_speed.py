@@ -53,7 +53,8 @@ class BarePlant:
         builder = DiagramBuilder()
         plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
             time_step=sc.physics.time_step,
-            discrete_contact_approximation=sc.physics.discrete_contact_approximation), builder)
+            discrete_contact_approximation=sc.physics.discrete_contact_approximation,
+            sap_near_rigid_threshold=sc.physics.sap_near_rigid_threshold), builder)
         h = add_a1(plant, kp=sc.pd.kp, kd=sc.pd.kd)
         add_tile_geometry(plant, tile, friction=sc.physics.friction)
         plant.Finalize()

@@ -26,7 +26,8 @@ CONTROL_DT = 0.02
 def bare(config: SceneConfig, tile):
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
-        time_step=config.physics.time_step, discrete_contact_approximation="sap"), builder)
+        time_step=config.physics.time_step, discrete_contact_approximation="sap",
+        sap_near_rigid_threshold=config.physics.sap_near_rigid_threshold), builder)
     h = add_a1(plant, kp=config.pd.kp, kd=config.pd.kd)
     add_tile_geometry(plant, tile, friction=config.physics.friction)
     plant.Finalize()

@@ -26,6 +26,11 @@ class PhysicsConfig:
 
     time_step: float = 0.02  # [s] physics step; 0.01 and 0.005 are also stable
     discrete_contact_approximation: str = "sap"
+    # [-] SAP regularizes contacts stiffer than this (x the time step) toward near-rigid; at
+    # Drake's 1.0 and dt 0.02 a standing A1's foot spheres sank 13.6 mm of their 20 mm radius
+    # (0.4 mm at 0.1, same physics cost; touchdown still sinks ~1 cm: contact is only detected
+    # once penetrating, see README)
+    sap_near_rigid_threshold: float = 0.1
     friction: float = 1.0  # [-] Coulomb friction of the terrain (the robot's is the same)
 
 

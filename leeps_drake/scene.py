@@ -59,7 +59,9 @@ def add_plant_and_robot(builder, config: SceneConfig):
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(time_step=config.physics.time_step,
                              discrete_contact_approximation=(
-                                 config.physics.discrete_contact_approximation)), builder)
+                                 config.physics.discrete_contact_approximation),
+                             sap_near_rigid_threshold=config.physics.sap_near_rigid_threshold),
+        builder)
     handles = add_a1(plant, kp=config.pd.kp, kd=config.pd.kd)
     return plant, scene_graph, handles
 

@@ -11,6 +11,7 @@ from pydrake.multibody.plant import (AddMultibodyPlant, CoulombFriction,
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from leeps_drake.config import PhysicsConfig
 from leeps_drake.robot import (DEFAULT_Q, FOOT_NAMES, JOINT_NAMES, TOTAL_MASS, add_a1,
                                standing_positions)
 from leeps_drake.systems.pd_controller import PdConfig, add_pd_controller, joint_targets
@@ -18,10 +19,12 @@ from leeps_drake.systems.pd_controller import PdConfig, add_pd_controller, joint
 PARAMS = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "a1_parameters.yaml"
 
 
-def _flat_world(dt, pd=PdConfig(), gravity=True):
+def _flat_world(dt, pd=PdConfig(), gravity=True,
+                near_rigid=PhysicsConfig().sap_near_rigid_threshold):
     builder = DiagramBuilder()
     plant, sg = AddMultibodyPlant(MultibodyPlantConfig(
-        time_step=dt, discrete_contact_approximation="sap"), builder)
+        time_step=dt, discrete_contact_approximation="sap",
+        sap_near_rigid_threshold=near_rigid), builder)
     h = add_a1(plant, kp=pd.kp, kd=pd.kd)
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
@@ -95,6 +98,23 @@ def test_stands_for_5s(dt):
     assert np.max(np.abs(np.array(heights) - settled)) < 0.03
     up = plant.EvalBodyPoseInWorld(pc, h.base_body).rotation().matrix()[2, 2]
     assert up > 0.99
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.02])
+def test_standing_feet_barely_sink(dt):
+    """At Drake's default near-rigid threshold (1.0) and dt 0.02 the 2 cm foot spheres sank
+    13.6 mm into the ground; ours keeps them within 2 mm."""
+    diagram, plant, h = _flat_world(dt)
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    plant.SetPositions(pc, standing_positions(plant, h, [0, 0, 0.30]))
+    diagram.get_input_port(0).FixValue(ctx, np.zeros(12))
+    sim.AdvanceTo(2.0)
+    results = plant.get_contact_results_output_port().Eval(pc)
+    depths = [results.point_pair_contact_info(k).point_pair().depth
+              for k in range(results.num_point_pair_contacts())]
+    assert len(depths) == 4 and max(depths) < 0.002
 
 
 def test_robot_follows_new_targets():
