@@ -80,14 +80,21 @@ def test_joint_targets_clip_and_scale():
     assert np.all(q <= DEFAULT_Q + 1.2 + 1e-12)
 
 
-@pytest.mark.parametrize("dt", [0.005, 0.01, 0.02])
-def test_stands_for_5s(dt):
+def _dropped_standing(dt, height):
+    """The A1 in its default pose dropped from `height` with zero actions: (sim, plant, its
+    context, handles)."""
     diagram, plant, h = _flat_world(dt)
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     pc = plant.GetMyMutableContextFromRoot(ctx)
-    plant.SetPositions(pc, standing_positions(plant, h, [0, 0, 0.32]))
+    plant.SetPositions(pc, standing_positions(plant, h, [0, 0, height]))
     diagram.get_input_port(0).FixValue(ctx, np.zeros(12))
+    return sim, plant, pc, h
+
+
+@pytest.mark.parametrize("dt", [0.005, 0.01, 0.02])
+def test_stands_for_5s(dt):
+    sim, plant, pc, h = _dropped_standing(dt, 0.32)
     sim.AdvanceTo(1.0)
     settled = plant.EvalBodyPoseInWorld(pc, h.base_body).translation()[2]
     heights = []
@@ -104,12 +111,7 @@ def test_stands_for_5s(dt):
 def test_standing_feet_barely_sink(dt):
     """At Drake's default near-rigid threshold (1.0) and dt 0.02 the 2 cm foot spheres sank
     13.6 mm into the ground; ours keeps them within 2 mm."""
-    diagram, plant, h = _flat_world(dt)
-    sim = Simulator(diagram)
-    ctx = sim.get_mutable_context()
-    pc = plant.GetMyMutableContextFromRoot(ctx)
-    plant.SetPositions(pc, standing_positions(plant, h, [0, 0, 0.30]))
-    diagram.get_input_port(0).FixValue(ctx, np.zeros(12))
+    sim, plant, pc, _ = _dropped_standing(dt, 0.30)
     sim.AdvanceTo(2.0)
     results = plant.get_contact_results_output_port().Eval(pc)
     depths = [results.point_pair_contact_info(k).point_pair().depth
