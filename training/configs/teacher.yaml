@@ -36,7 +36,9 @@ teacher:
     actor_hidden: [256, 128, 64]
     critic_hidden: [256, 128, 64]
   ppo:
-    num_steps_per_env: 24
+    # 48: A/B flat sprints from scratch (runs/flat_sprint vs runs/flat_sprint48): 1205 vs
+    # 1688 samples/s, 90% flat success at 10.8 vs 7.0 min (0.78M vs 0.69M samples).
+    num_steps_per_env: 48
     # Fixed: with ~1k samples per iteration the adaptive-KL rule drove the rate to its 1e-5
     # floor within one iteration (KL 0.015-0.02 at 3e-4 here).
     schedule: fixed
