@@ -17,7 +17,7 @@ stepping_stones    stone size [m]          0.60    0.18    0.20        LG 1.5(1.
 tunnel             clearance [m]           0.40    0.16    0.17        RPL crawl 0.5 -> 0.25
 barrier            barrier height [m]      0.20    0.80    0.75        RPL jump 0.2 -> 0.6
 gap                gap width [m]           0.10    1.10    1.00        EP 0.1+0.7d, RPL 0.2->1.0
-log_bridge         log width [m]           0.60    0.18    0.20        no anchor; proposal 0.6->0.2
+log_bridge         log width [m]           0.90    0.18    0.20        no anchor; 0.6 at d=0 saw no success
 =================  ======================  ======  ======  ==========  ==========================
 
 Tunnel clearance is the ceiling's underside above the ground: the A1 trunk is 0.114 m tall and
@@ -38,7 +38,8 @@ class Range:
     hard: float  # value at d = 1
 
     def at(self, difficulty: float) -> float:
-        return self.easy + (self.hard - self.easy) * difficulty
+        # (1 - d) * easy + d * hard: exact at both ends (easy + (hard - easy) * 1 is not).
+        return (1.0 - difficulty) * self.easy + difficulty * self.hard
 
 
 RANGES: dict[str, Range] = {
@@ -51,7 +52,9 @@ RANGES: dict[str, Range] = {
     "tunnel": Range("clearance [m]", 0.40, 0.16),
     "barrier": Range("barrier height [m]", 0.20, 0.80),
     "gap": Range("gap width [m]", 0.10, 1.10),
-    "log_bridge": Range("log width [m]", 0.60, 0.18),
+    # 0.6 m at d = 0 (the proposal) held no teacher episode in 2.3M samples: a robot started
+    # up to 0.2 m and 0.3 rad off the centre line walked off its sides.
+    "log_bridge": Range("log width [m]", 0.90, 0.18),
 }
 STONE_SPACING = Range("stone spacing [m]", 0.05, 0.25)  # the stepping stones' second dimension
 
