@@ -5,6 +5,7 @@ env:
     physics:
       time_step: 0.02
       discrete_contact_approximation: sap
+      sap_near_rigid_threshold: 0.1
       friction: 1.0
     pd:
       kp: 40.0
@@ -85,7 +86,8 @@ env:
     min_base_height: 0.12
     lateral_margin: 1.5
   curriculum:
-    kinds: [flat, rough, slope, stairs]
+    kinds: [flat, rough, slope, stairs, rock_jumbles, stepping_stones, tunnel, barrier,
+      gap, log_bridge]
     num_levels: 10
     max_init_level: 0
     tile_refresh_episodes: 4
@@ -161,7 +163,7 @@ teacher:
     activation: elu
     output_activation: elu
   ppo:
-    num_steps_per_env: 24
+    num_steps_per_env: 48
     num_learning_epochs: 5
     num_mini_batches: 2
     clip_param: 0.2
@@ -189,4 +191,4 @@ teacher:
 iterations: 100000
 workers: 2
 rollout: chunked
-plot_every: 20
+plot_every: 500
