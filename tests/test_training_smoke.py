@@ -70,6 +70,19 @@ def test_evaluate_reports_a_success_rate(smoke_run):
     assert r["episodes"] >= 2 and 0.0 <= r["success"] <= 1.0
 
 
+def test_evaluate_json_names_the_checkpoint_iteration(smoke_run, tmp_path):
+    import json
+    import torch
+    out = tmp_path / "eval.json"
+    evaluate_mod.main(["--policy", str(smoke_run / "last.pt"), "--kinds", "flat",
+                       "--difficulties", "0", "--episodes", "1", "--num-envs", "1",
+                       "--out", str(out)])
+    result = json.loads(out.read_text())
+    saved = torch.load(smoke_run / "last.pt", weights_only=False, map_location="cpu")
+    assert result["iteration"] == saved["iteration"] > 0
+    assert result["results"][0]["kind"] == "flat"
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--terrain", "lava"], "unknown terrain 'lava'"),
     (["--difficulty", "1.5"], "outside [0, 1]"),

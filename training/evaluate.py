@@ -71,6 +71,11 @@ def main(argv=None):
         ckpt = load_policy_checkpoint(args.policy)
     except ValueError as e:
         raise SystemExit(f"evaluate.py: error: {e}")
+    from training.checkpoint import load_checkpoint
+    payload = load_checkpoint(args.policy, "teacher")
+    trained = {"iteration": int(payload["iteration"]),
+               "samples": int(payload.get("runner_state", {}).get("total_samples", -1))}
+    print(f"{args.policy}: iteration {trained['iteration']}, {trained['samples']} samples")
     kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
     diffs = [float(d) for d in args.difficulties.split(",")]
     rows = []
@@ -84,7 +89,8 @@ def main(argv=None):
             print(f"| {kind} | {d:.2f} | {r['episodes']} | {r['success']:.2f} | "
                   f"{r['traversed']:.2f} |", flush=True)
     if args.out:
-        args.out.write_text(json.dumps({"policy": str(args.policy), "results": rows}, indent=1))
+        args.out.write_text(json.dumps({"policy": str(args.policy), **trained, "results": rows},
+                                       indent=1))
 
 
 if __name__ == "__main__":
