@@ -1,11 +1,13 @@
 """Policy steps/s of the training env against the bare plant; 2-process scaling; RSS per env.
 
-    python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
+    python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat] [--actions zero]
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
 random actions U(-1, 1), auto-resets), or ProcessVecEnv with the N envs split over 2 worker
-processes. "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
+processes. `--actions zero` makes every robot stand, in the env and in the bare plants alike, so
+that both simulate the same states (random actions topple the robots; the env resets them, the
+bare plant leaves them lying). "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry) and the same physics time step; its desired-state port
 is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
@@ -47,7 +49,7 @@ class BarePlant:
     """The A1 and the tile in a bare MultibodyPlant diagram, stepped one control period at a
     time with fresh random joint targets."""
 
-    def __init__(self, config: EnvConfig, kind: str, seed: int = 0):
+    def __init__(self, config: EnvConfig, kind: str, seed: int = 0, amplitude: float = 1.0):
         sc = config.scene
         tile = make_tile(kind, 0.0, np.random.default_rng(seed))
         builder = DiagramBuilder()
@@ -68,10 +70,12 @@ class BarePlant:
         self._port = plant.get_desired_state_input_port(h.model).FixValue(pc, self._x_des)
         self._pd, self._dt = sc.pd, config.control_dt
         self._rng = np.random.default_rng(seed)
+        self._amplitude = amplitude
         self.sim.Initialize()
 
     def step(self) -> None:
-        self._x_des[:12] = joint_targets(self._rng.uniform(-1.0, 1.0, 12), self._pd)
+        a = self._amplitude
+        self._x_des[:12] = joint_targets(self._rng.uniform(-a, a, 12), self._pd)
         self._port.GetMutableData().set_value(self._x_des)
         self.sim.AdvanceTo(self.ctx.get_time() + self._dt)
 
@@ -84,11 +88,11 @@ def timed(step, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def env_stepper(env, num_envs: int, seed: int = 1):
+def env_stepper(env, num_envs: int, seed: int = 1, amplitude: float = 1.0):
     rng = np.random.default_rng(seed)
 
     def step():
-        env.step(rng.uniform(-1.0, 1.0, size=(num_envs, 12)).astype(np.float32))
+        env.step(rng.uniform(-amplitude, amplitude, size=(num_envs, 12)).astype(np.float32))
     return step
 
 
@@ -161,31 +165,36 @@ def main():
     ap.add_argument("--kind", default="flat", help="terrain kind of every env and the bare plant")
     ap.add_argument("--envs", type=int, nargs="+", default=[16, 64])
     ap.add_argument("--busy-seconds", type=float, default=1.5)
+    ap.add_argument("--actions", choices=["random", "zero"], default="random",
+                    help="random: U(-1, 1) (robots fall; the env resets them, the bare plant "
+                    "does not); zero: every robot stands, so env and bare plant simulate the "
+                    "same states")
     args = ap.parse_args()
     if args.quick:
         args.steps, args.repeats, args.envs, args.busy_seconds = 5, 1, [2, 4], 0.2
     warmup = max(args.steps // 4, 2)
     ctx = mp.get_context("spawn")
     base = EnvConfig(curriculum=CurriculumConfig(kinds=[args.kind]))
+    amp = 1.0 if args.actions == "random" else 0.0
     print(f"terrain {args.kind}; physics time_step {base.scene.physics.time_step} s, policy "
           f"step {base.control_dt} s; {args.steps} steps per chunk after {warmup} warm-up, "
-          f"median of {args.repeats}")
+          f"median of {args.repeats}; {args.actions} actions")
 
-    bare = BarePlant(base, args.kind)
+    bare = BarePlant(base, args.kind, amplitude=amp)
     runs = {("bare", 1, 1): bare.step}
     to_close = []
     for n in args.envs:
         # n bare plants stepped in turn: what Drake alone costs with n worlds in one process.
-        plants = [BarePlant(base, args.kind, seed=k) for k in range(n)]
+        plants = [BarePlant(base, args.kind, seed=k, amplitude=amp) for k in range(n)]
         runs[("bareN", n, 1)] = lambda plants=plants: [p.step() for p in plants]
         cfg = dataclasses.replace(base, num_envs=n)
         env = LeepsEnv(cfg)
         env.reset()
-        runs[("env", n, 1)] = env_stepper(env, n)
+        runs[("env", n, 1)] = env_stepper(env, n, amplitude=amp)
         vec = ProcessVecEnv(cfg, num_workers=2)
         vec.reset()
         to_close.append(vec)
-        runs[("env", n, 2)] = env_stepper(vec, n)
+        runs[("env", n, 2)] = env_stepper(vec, n, amplitude=amp)
     try:
         for step in runs.values():
             timed(step, warmup)
