@@ -1,13 +1,15 @@
 """Policy steps/s of the training env against the bare plant; 2-process scaling; RSS per env.
 
-    python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat] [--actions zero]
+    python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
+        [--actions zero]
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
 random actions U(-1, 1), auto-resets), or ProcessVecEnv with the N envs split over 2 worker
 processes. `--actions zero` makes every robot stand, in the env and in the bare plants alike, so
 that both simulate the same states (random actions topple the robots; the env resets them, the
-bare plant leaves them lying). "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
+bare plant leaves them lying).
+"bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry) and the same physics time step; its desired-state port
 is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
