@@ -71,10 +71,7 @@ def main(argv=None):
         ckpt = load_policy_checkpoint(args.policy)
     except ValueError as e:
         raise SystemExit(f"evaluate.py: error: {e}")
-    from training.checkpoint import load_checkpoint
-    payload = load_checkpoint(args.policy, "teacher")
-    trained = {"iteration": int(payload["iteration"]),
-               "samples": int(payload.get("runner_state", {}).get("total_samples", -1))}
+    trained = {"iteration": ckpt.iteration, "samples": ckpt.samples}
     print(f"{args.policy}: iteration {trained['iteration']}, {trained['samples']} samples")
     kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
     diffs = [float(d) for d in args.difficulties.split(",")]

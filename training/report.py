@@ -90,7 +90,9 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
     kinds = sorted(k.split("/")[-1] for k in cols if k.startswith("Episode/success/"))
 
     def at(i):
-        return "--" if i is None else f"{(wall[i] - w0) / 60:.0f} min, {(samples[i] - s0) / 1e6:.2f}M"
+        if i is None:
+            return "--"
+        return f"{(wall[i] - w0) / 60:.0f} min, {(samples[i] - s0) / 1e6:.2f}M"
     for kind in kinds:
         sm = trailing_mean(cols[f"Episode/success/{kind}"], window)
         if np.all(np.isnan(sm)):

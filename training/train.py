@@ -48,8 +48,9 @@ class TrainRunConfig:
         if self.rollout not in ("chunked", "lockstep", "serial"):
             raise ValueError(f"unknown rollout {self.rollout!r}; known: chunked, lockstep, serial")
     # [iterations] between learning-curve PNG refreshes. The plot stalls the learner and the
-    # workers: ~4 s for a 6000-iteration progress.csv, so every 20 iterations cost ~20% of
-    # the wall time. Plot rarely; `python -m training.plots RUN_DIR` plots on demand.
+    # workers: `python -m training.plots` took 5.3 s (imports included) on a 6000-iteration
+    # progress.csv; at every 20 iterations (~16 s of training) plotting was 43% of the
+    # learner's busy py-spy samples. Plot rarely; `python -m training.plots RUN_DIR` on demand.
     plot_every: int = 500
 
 

@@ -22,6 +22,8 @@ class PolicyCheckpoint:
     path: Path
     teacher: object  # training.teacher.Teacher
     env_config: object  # leeps_drake.env.EnvConfig
+    iteration: int = -1  # PPO iterations it was trained for
+    samples: int = -1  # env steps it was trained on (-1: not recorded)
 
 
 def load_policy_checkpoint(path) -> PolicyCheckpoint:
@@ -36,7 +38,9 @@ def load_policy_checkpoint(path) -> PolicyCheckpoint:
     if env_text is None:
         raise ValueError(f"{path} holds no env_config: it was not written by training/train.py")
     env_config = load_config(EnvConfig, overrides=env_text)
-    return PolicyCheckpoint(path=path, teacher=load_teacher(path), env_config=env_config)
+    return PolicyCheckpoint(path=path, teacher=load_teacher(path), env_config=env_config,
+                            iteration=int(payload["iteration"]), samples=int(
+                                payload.get("runner_state", {}).get("total_samples", -1)))
 
 
 class PolicySystem(LeafSystem):

@@ -96,27 +96,35 @@ def merge_coplanar(boxes: list, tol: float = 1e-9) -> list:
     and so every height and ceiling map, is unchanged; rotated boxes are kept as they are.
     """
     rotated = [b for b in boxes if not np.array_equal(b[2], IDENTITY)]
-    lohi = [np.concatenate([c - 0.5 * s, c + 0.5 * s]) for c, s, R in boxes
-            if np.array_equal(R, IDENTITY)]
-    # A box inside another (a zero-height rough cell in its slab) only adds seams.
-    lohi = [b for k, b in enumerate(lohi) if not any(
-        np.all(a[:3] <= b[:3] + tol) and np.all(b[3:] <= a[3:] + tol)
-        and (j < k or not np.all(np.abs(a - b) <= tol)) for j, a in enumerate(lohi) if j != k)]
+    lohi = np.array([np.concatenate([c - 0.5 * s, c + 0.5 * s]) for c, s, R in boxes
+                     if np.array_equal(R, IDENTITY)]).reshape(-1, 6)
+    # A box inside another (a zero-height rough cell in its slab) only adds seams. inside[j, k]:
+    # box k lies in box j; of two equal boxes the later one goes.
+    lo, hi = lohi[:, :3], lohi[:, 3:]
+    inside = (np.all(lo[:, None] <= lo[None] + tol, axis=2)
+              & np.all(hi[None] <= hi[:, None] + tol, axis=2))
+    equal = np.all(np.abs(lohi[:, None] - lohi[None]) <= tol, axis=2)
+    earlier = np.tri(len(lohi), k=-1, dtype=bool).T  # earlier[j, k]: j < k
+    np.fill_diagonal(inside, False)
+    lohi = list(lohi[~np.any(inside & (earlier | ~equal), axis=0)])
     merged = True
     while merged:
         merged = False
         for axis in (0, 1):
-            others = [k for k in range(3) if k != axis]
-            key = lambda b: tuple(np.round(np.r_[b[others], b[[k + 3 for k in others]]], 9))
-            lohi.sort(key=lambda b: (key(b), b[axis]))
-            out = [lohi[0]] if lohi else []
-            for b in lohi[1:]:
-                a = out[-1]
-                if key(a) == key(b) and b[axis] <= a[axis + 3] + tol:
-                    a[axis + 3] = max(a[axis + 3], b[axis + 3])
+            # Boxes that may fuse along `axis` share their extents on the other two axes (a
+            # fusion leaves those unchanged, so the keys hold for the whole pass).
+            others = [k for k in range(6) if k % 3 != axis]
+            keys = [tuple(np.round(b[others], 9)) for b in lohi]
+            order = sorted(range(len(lohi)), key=lambda i: (keys[i], lohi[i][axis]))
+            out, out_keys = [], []
+            for i in order:
+                b = lohi[i]
+                if out and out_keys[-1] == keys[i] and b[axis] <= out[-1][axis + 3] + tol:
+                    out[-1][axis + 3] = max(out[-1][axis + 3], b[axis + 3])
                     merged = True
                 else:
                     out.append(b)
+                    out_keys.append(keys[i])
             lohi = out
     return [(0.5 * (b[:3] + b[3:]), b[3:] - b[:3], IDENTITY) for b in lohi] + rotated
 

@@ -17,7 +17,7 @@ stepping_stones    stone size [m]          0.60    0.18    0.20        LG 1.5(1.
 tunnel             clearance [m]           0.40    0.16    0.17        RPL crawl 0.5 -> 0.25
 barrier            barrier height [m]      0.20    0.80    0.75        RPL jump 0.2 -> 0.6
 gap                gap width [m]           0.10    1.10    1.00        EP 0.1+0.7d, RPL 0.2->1.0
-log_bridge         log width [m]           0.90    0.18    0.20        no anchor; 0.6 at d=0 saw no success
+log_bridge         log width [m]           0.90    0.18    0.20        no anchor; 0.6 at d=0 failed
 =================  ======================  ======  ======  ==========  ==========================
 
 Tunnel clearance is the ceiling's underside above the ground: the A1 trunk is 0.114 m tall and

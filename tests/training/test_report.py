@@ -23,7 +23,9 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
             w.writerow([i, 100 * (i + 1), 10.0 * (i + 1), 7.5, 2.5, 10.0,
                         1.0 if i >= 10 else 0.0, i / 10, i // 5])
     text = report(tmp_path, window=4)
-    assert "2.00 h" not in text and "collection 75%, PPO update 25%" in text
+    # 20 iterations of 100 samples in 10 s each
+    assert "0.00M samples in 0.06 h of learn() wall time (10 samples/s" in text
+    assert "collection 75%, PPO update 25%" in text
     row = next(line for line in text.splitlines() if line.startswith("| flat"))
     # mean of the last 4 >= 0.8 first at iteration 13: 140 s (2 min), 1400 samples
     assert row.split("|")[5].strip() == "2 min, 0.00M"

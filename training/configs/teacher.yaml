@@ -51,4 +51,4 @@ teacher:
 iterations: 100000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
-plot_every: 500            # a plot costs ~4 s; at 20 it took ~20% of the wall time
+plot_every: 500            # a plot took 4-5 s: at every 20 iterations ~20% of the wall time
