@@ -48,7 +48,8 @@ class LeepsEnv:
         self.curriculum = TerrainCurriculum(
             config.curriculum.kinds, config.curriculum.num_levels,
             config.curriculum.max_init_level,
-            np.random.default_rng([config.seed, int(self.env_ids[0]), 1]), num_envs=n)
+            np.random.default_rng([config.seed, int(self.env_ids[0]), 1]), num_envs=n,
+            weights=config.curriculum.weights())
         self._scan_pts, self._apex_pts = scan_points(config.scan)
         H = config.history_length
         self.obs_sizes = self.observation_sizes(config)

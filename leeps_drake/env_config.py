@@ -51,6 +51,9 @@ class CurriculumConfig:
     num_levels: int = 10
     max_init_level: int = 0  # paper: robots start at the easiest level
     tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
+    # Share of the envs per kind, relative (kind -> weight; a kind not named weighs 1). Empty:
+    # equal blocks.
+    kind_weights: dict[str, float] = field(default_factory=dict)
     # >= 0: every tile at this difficulty and no level changes (evaluation); < 0: curriculum.
     eval_difficulty: float = -1.0
 
@@ -63,6 +66,19 @@ class CurriculumConfig:
                              f"known: {', '.join(GENERATORS)}")
         if not self.kinds:
             raise ValueError("curriculum.kinds is empty")
+        stray = [k for k in self.kind_weights if k not in self.kinds]
+        if stray:
+            raise ValueError(f"curriculum.kind_weights names {', '.join(stray)}, not in "
+                             f"curriculum.kinds ({', '.join(self.kinds)})")
+        bad = [k for k, w in self.kind_weights.items() if not float(w) >= 0.0]
+        if bad:
+            raise ValueError(f"curriculum.kind_weights must be >= 0; got {bad}")
+
+    def weights(self) -> list[float] | None:
+        """One weight per kind, or None for equal blocks."""
+        if not self.kind_weights:
+            return None
+        return [float(self.kind_weights.get(k, 1.0)) for k in self.kinds]
 
 
 @dataclass

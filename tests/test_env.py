@@ -249,3 +249,14 @@ def test_bad_config_file_and_direct_construction_fail_early(tmp_path):
     # An unknown kind fails at construction, not when an env of its block first resets.
     with pytest.raises(ValueError, match="unknown terrain kind.*lava.*known: flat"):
         LeepsEnv(small_config(num_envs=1, kinds=("flat", "lava")))
+
+
+def test_kind_weights_name_only_curriculum_kinds():
+    cfg = small_config(num_envs=4, kinds=("flat", "stairs"))
+    cfg.curriculum.kind_weights = {"stairs": 3.0}
+    env = LeepsEnv(cfg)
+    assert [env.curriculum.kind_of(i) for i in range(4)] == ["flat"] + ["stairs"] * 3
+    env.close() if hasattr(env, "close") else None
+    cfg.curriculum.kind_weights = {"gap": 2.0}
+    with pytest.raises(ValueError, match="kind_weights names gap, not in curriculum.kinds"):
+        LeepsEnv(cfg)

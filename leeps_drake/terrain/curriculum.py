@@ -13,6 +13,10 @@ and moves between levels at each reset:
 * levels clamp at 0; a robot promoted past the top level goes to a uniformly random level
   (legged_gym's rule, which keeps the top level from absorbing every robot).
 
+``weights`` (one per kind, default equal) sizes the blocks: a kind gets a share of the envs in
+proportion to its weight (largest remainders; every kind with a weight > 0 gets at least one env
+when there are enough envs).
+
 Pure bookkeeping on numpy arrays; `state_dict`/`load_state_dict` resume levels and the rng exactly.
 """
 from __future__ import annotations
@@ -36,7 +40,8 @@ class TerrainCurriculum:
 
     def __init__(self, kinds: Sequence[str], num_levels: int, max_init_level: int,
                  rng: np.random.Generator, *, num_envs: int,
-                 thresholds: CurriculumThresholds = CurriculumThresholds()):
+                 thresholds: CurriculumThresholds = CurriculumThresholds(),
+                 weights: Sequence[float] | None = None):
         if len(kinds) == 0 or num_levels < 1 or num_envs < 1:
             raise ValueError("need at least one kind, one level and one env")
         if not 0 <= max_init_level < num_levels:
@@ -47,7 +52,7 @@ class TerrainCurriculum:
         self.thresholds = thresholds
         self._rng = rng
         # Blocks of envs per kind, as legged_gym's terrain columns.
-        self.kind_index = (np.arange(num_envs) * len(self.kinds)) // num_envs
+        self.kind_index = kind_blocks(num_envs, len(self.kinds), weights)
         self.levels = rng.integers(0, max_init_level + 1, size=num_envs)
 
     @property
@@ -100,9 +105,42 @@ class TerrainCurriculum:
         if len(state["levels"]) != self.num_envs:
             raise ValueError(f"saved {len(state['levels'])} envs, this curriculum has "
                              f"{self.num_envs}")
-        self.kind_index = np.array(state["kind_index"], dtype=int)
-        self.levels = np.array(state["levels"], dtype=int)
+        saved_kind = np.array(state["kind_index"], dtype=int)
+        saved = np.array(state["levels"], dtype=int)
+        # Resuming with other kind weights: an env that keeps its kind keeps its level; one that
+        # changes kind starts at the (rounded down) mean saved level of its new kind.
+        moved = saved_kind != self.kind_index
+        for k in np.unique(self.kind_index[moved]):
+            of_kind = saved_kind == k
+            saved[moved & (self.kind_index == k)] = int(saved[of_kind].mean()) if np.any(
+                of_kind) else 0
+        self.levels = saved
         self._rng.bit_generator.state = state["rng_state"]
+
+    def changed_envs(self, state: dict) -> int:
+        """How many envs a saved state puts on another kind than this curriculum does."""
+        return int(np.sum(np.array(state["kind_index"]) != self.kind_index))
+
+
+def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None = None
+                ) -> np.ndarray:
+    """Kind index per env, in contiguous blocks sized in proportion to `weights`."""
+    if weights is None:
+        return (np.arange(num_envs) * num_kinds) // num_envs
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (num_kinds,) or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError(f"kind weights must be {num_kinds} numbers >= 0, not all 0; got "
+                         f"{list(weights)}")
+    share = w / w.sum() * num_envs
+    count = np.floor(share).astype(int)
+    if num_envs >= np.count_nonzero(w):  # every weighted kind gets an env first
+        count = np.maximum(count, (w > 0).astype(int))
+    while count.sum() > num_envs:  # the minimum of 1 overshot: take from the largest surplus
+        count[np.argmax(np.where(count > 1, count - share, -np.inf))] -= 1
+    order = np.argsort(-(share - count), kind="stable")
+    for k in order[:num_envs - count.sum()]:
+        count[k] += 1
+    return np.repeat(np.arange(num_kinds), count)
 
 
 def traversed_fraction(tile: Tile, start_xy, final_xy) -> np.ndarray | float:

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum,
+from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum, kind_blocks,
                                             traversed_fraction)
 from leeps_drake.terrain.generators import make_tile
 
@@ -119,3 +119,31 @@ def test_traversed_fraction_projects_on_the_start_target_line():
         [0.0, 0.25, 1.0, 1.0])
     assert traversed_fraction(tile, [1.0, 0.0], [1.0 + 0.5 * (tx - 1.0), 0.0]) == \
         pytest.approx(0.5)
+
+
+def test_kind_weights_size_the_blocks():
+    c = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=10,
+                          weights=[1.0, 3.0, 1.0])
+    assert [c.kind_of(i) for i in range(10)] == ["gap"] * 2 + ["barrier"] * 6 + ["tunnel"] * 2
+    # Equal weights are the plain blocks; every weighted kind gets an env, a 0 weight none.
+    np.testing.assert_array_equal(kind_blocks(20, 10, [1.0] * 10), kind_blocks(20, 10))
+    np.testing.assert_array_equal(np.bincount(kind_blocks(3, 3, [1, 1, 10]), minlength=3),
+                                  [1, 1, 1])
+    np.testing.assert_array_equal(np.bincount(kind_blocks(5, 3, [0, 1, 1]), minlength=3),
+                                  [0, 3, 2])
+    with pytest.raises(ValueError, match="kind weights must be 3 numbers"):
+        kind_blocks(5, 3, [1, -1, 1])
+
+
+def test_resume_with_other_weights_keeps_levels_of_envs_that_keep_their_kind():
+    a = curriculum(num_envs=6)
+    a.levels[:] = [4, 6, 1, 3, 7, 7]  # gap gap barrier barrier tunnel tunnel
+    state = a.state_dict()
+    b = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=6,
+                          weights=[1.0, 1.0, 4.0])  # gap, barrier, tunnel x4
+    assert b.changed_envs(state) == 3
+    b.load_state_dict(state)
+    # Env 0 stays gap (4); env 1 moves gap -> barrier and gets barrier's saved mean (2); envs
+    # 2, 3 move barrier -> tunnel and get tunnel's (7); envs 4, 5 stay tunnel.
+    assert [b.kind_of(i) for i in range(6)] == ["gap", "barrier"] + ["tunnel"] * 4
+    np.testing.assert_array_equal(b.levels, [4, 2, 7, 7, 7, 7])

@@ -24,6 +24,10 @@ env:
     # obstacle begins); with the boxes fused, the parkour kinds rejoin.
     kinds: [flat, rough, slope, stairs, rock_jumbles, stepping_stones, tunnel, barrier, gap,
             log_bridge]
+    # From iteration ~11650 (15.4M samples): a bigger share for stairs, the walking kind still
+    # short of its goal (0.12 success at d = 0.5; rough 0.88, slope 0.81, flat 0.94). Per worker
+    # of 20 envs: flat, rough, slope 1 each, stairs 5, every parkour kind 2 (as before).
+    kind_weights: {flat: 0.5, rough: 0.75, slope: 0.75, stairs: 2.5}
     num_levels: 10
     max_init_level: 0
 teacher:
