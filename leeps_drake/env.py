@@ -19,6 +19,7 @@ from leeps_drake import rewards as rew
 from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig,  # noqa: F401
                                     RandomizationConfig, TerminationConfig,
                                     default_reward_weights, env_grid)
+from leeps_drake.contacts import foot_forces_from_generalized, step_start_pose
 from leeps_drake.env_instance import EnvInstance
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, standing_positions
@@ -28,6 +29,9 @@ from leeps_drake.systems.scan_dots import apex_scan, scan_points, terrain_scan
 from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
 from leeps_drake.terrain.generators import make_tile
 from leeps_drake.terrain.heightmap import FLOOR_Z
+
+
+POOL_GROWTH = 16  # terrain pools grow in steps of this many boxes
 
 
 class LeepsEnv:
@@ -75,8 +79,12 @@ class LeepsEnv:
         self._action_buf = np.zeros((n, L, 12))
         # Per-step state.
         self.t = np.zeros(n)
-        self.q_full = np.zeros((n, self.instances[0].plant.num_positions()))
-        self.v_full = np.zeros((n, self.instances[0].plant.num_velocities()))
+        nq, nv = self.instances[0].plant.num_positions(), self.instances[0].plant.num_velocities()
+        self._qv = np.zeros((n, nq + nv))  # one row copy per env-step; q_full, v_full are views
+        self.q_full, self.v_full = self._qv[:, :nq], self._qv[:, nq:]
+        self._q_start = np.zeros((n, nq))  # q at the start of the step (contact kinematics)
+        self._tau_contact = np.zeros((n, nv))
+        self.exact_contact_reads = 0  # env-steps whose contacts came from ContactResults
         self.goal = np.zeros((n, 3))
         self.start_xy = np.zeros((n, 2))
         self.last_action = np.zeros((n, 12))
@@ -94,6 +102,7 @@ class LeepsEnv:
         self._qi = inst.handles.q_indices(inst.plant)
         self._vi = inst.handles.v_indices(inst.plant)
         self._pd = config.scene.pd
+        self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
         if config.depth_enabled:
             d = config.depth
@@ -125,13 +134,14 @@ class LeepsEnv:
         applied = self._action_buf[np.arange(n), self.latency]
         failed = np.zeros(n, bool)
         t0 = time.perf_counter()
+        self._q_start[:] = self.q_full
+        qv, tau = self._qv, self._tau_contact
         for i, inst in enumerate(self.instances):
             failed[i] = not inst.step(applied[i], cfg.control_dt)
-            self.q_full[i], self.v_full[i] = np.split(inst.positions_velocities(),
-                                                      [self.q_full.shape[1]])
+            qv[i] = inst.positions_velocities()
+            tau[i] = inst.generalized_contact_forces()
         t1 = time.perf_counter()
-        for i, inst in enumerate(self.instances):
-            inst.read_contacts(self.foot_force[i], self.body_contact[i])
+        self._read_contacts()
         t2 = time.perf_counter()
         self.t += cfg.control_dt
         self._steps += 1
@@ -146,7 +156,7 @@ class LeepsEnv:
             infos["log"] = self.curriculum_log()
             self._reset_envs(ended)
         t4 = time.perf_counter()
-        self._observe(done)
+        self._observe(done, reuse_base=len(ended) == 0)
         t5 = time.perf_counter()
         tm = self.timing
         tm["physics"] += t1 - t0
@@ -156,10 +166,33 @@ class LeepsEnv:
         return self.obs, rewards.astype(np.float32), done, infos
 
     # --- internals ---------------------------------------------------------------------------
-    def _base(self):
+    def _read_contacts(self) -> None:
+        """foot_force and body_contact of the step just taken: from the generalized contact
+        forces (contacts.py), or from ContactResults for the envs whose feet alone do not
+        explain them (a trunk, thigh or calf touching) or when cfg.exact_contacts is set."""
+        if self.cfg.exact_contacts:
+            exact = range(self.num_envs)
+        else:
+            if self._substeps == 1:  # the last _observe's rotations are the step's start
+                R, q_j = self._R, self._q_start[:, self._qi]
+            else:
+                R, q_j = step_start_pose(self.q_full, self.v_full, self._qi, self._vi,
+                                         self.cfg.scene.physics.time_step)
+            _, residual = foot_forces_from_generalized(self._tau_contact, R, q_j, self._vi,
+                                                       out=self.foot_force)
+            self.body_contact[:] = False
+            exact = np.flatnonzero(~(residual <= self.cfg.contact_tolerance))
+        for i in exact:
+            self.instances[i].read_contacts(self.foot_force[i], self.body_contact[i])
+        self.exact_contact_reads += len(exact)
+
+    def _base(self, reuse: bool = False):
+        """(R_WB, p, w_W, v_W) of the current state; reuse=True returns the rotations computed
+        by the last call (the state has not changed since)."""
         q, v = self.q_full, self.v_full
-        R = obs_mod.quat_to_matrix(q[:, 0:4])
-        return R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
+        if not reuse:
+            self._R = obs_mod.quat_to_matrix(q[:, 0:4])
+        return self._R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
 
     def _evaluate(self, actions, applied, failed):
         cfg = self.cfg
@@ -245,6 +278,14 @@ class LeepsEnv:
             v[ended] = 0.0
         return info
 
+    def _grow_pool(self, i: int, num_boxes: int) -> EnvInstance:
+        """Rebuilds env i's Drake world with room for num_boxes terrain boxes (the reset that
+        calls this then sets the tile, dynamics and state, so nothing else carries over)."""
+        size = -(-num_boxes // POOL_GROWTH) * POOL_GROWTH
+        depth = self.cfg.depth if self.cfg.depth_enabled else None
+        self.instances[i] = EnvInstance(self.cfg.scene, size, depth)
+        return self.instances[i]
+
     def _place_maps(self, i: int, tile) -> None:
         """Copies the tile's maps into env i's slot of the shared grid (floor beyond them)."""
         g, t = self.grid, tile.grid
@@ -280,6 +321,8 @@ class LeepsEnv:
                        or self._episodes_on_tile[i] >= cfg.curriculum.tile_refresh_episodes)
             if refresh:
                 tile = make_tile(kind, difficulty, rng)
+                if tile.num_boxes > inst.pool_size:
+                    inst = self._grow_pool(i, tile.num_boxes)
                 inst.set_tile(tile)
                 self.tiles[i] = tile
                 self._tile_level[i] = level
@@ -318,9 +361,9 @@ class LeepsEnv:
         fb = obs_mod.foot_positions_base(self.q_full[ids][:, self._qi])
         self.foot_pos[ids] = np.einsum("nij,nkj->nki", R[ids], fb) + p[ids, None, :]
 
-    def _observe(self, reset_mask) -> None:
+    def _observe(self, reset_mask, reuse_base: bool = False) -> None:
         cfg = self.cfg
-        R, p, omega_w, v_w = self._base()
+        R, p, omega_w, v_w = self._base(reuse=reuse_base)
         yaw = obs_mod.yaw_of(R)
         q_j, qd_j = self.q_full[:, self._qi], self.v_full[:, self._vi]
         goal_dir, dist = obs_mod.goal_in_yaw_frame(p[:, :2], yaw, self.goal[:, :2])

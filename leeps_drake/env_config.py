@@ -93,7 +93,10 @@ class EnvConfig:
     task_start: float = 6.0  # [s] T_task
     success_radius: float = 0.5  # [m] episode counts as a success within this of the target
     history_length: int = 10  # proprio frames for the adaptation/estimation modules
-    terrain_pool_size: int = 160  # boxes per env; the largest tile must fit
+    # Terrain boxes per env at the start. An env whose tile needs more is rebuilt with room for
+    # it (rounded up to POOL_GROWTH): every pool box costs physics time, parked or not (16 envs:
+    # 227-239 us per env-step with 160 boxes, 215 with 48, 206-208 with 8).
+    terrain_pool_size: int = 16
     scan: ScanDotConfig = field(default_factory=ScanDotConfig)
     rewards: dict[str, float] = field(default_factory=default_reward_weights)
     reward_params: rew.RewardParams = field(default_factory=rew.RewardParams)
@@ -104,6 +107,11 @@ class EnvConfig:
     # for every env at depth.update_rate, delayed by depth.latency_frames frames.
     depth_enabled: bool = False
     depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
+    # Foot forces come from the generalized contact forces (contacts.py); an env whose feet
+    # alone leave a residual above contact_tolerance [N] (a trunk, thigh or calf touching) is
+    # read from ContactResults. exact_contacts: always read ContactResults (slower).
+    contact_tolerance: float = 0.25
+    exact_contacts: bool = False
 
     def validate(self):
         rew.check_weights(self.rewards)

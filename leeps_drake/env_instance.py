@@ -121,6 +121,7 @@ class EnvInstance:
         self._q_default = plant.GetDefaultPositions()
         self._nominal_mass = handles.base_body.default_mass()
         self._contact_port = plant.get_contact_results_output_port()
+        self._tau_contact_port = plant.get_generalized_contact_forces_output_port(handles.model)
         # Body index -> contact slot: feet 0..3, trunk 4, thighs/calves 5.
         self._slot = {b.index(): k for k, b in enumerate(handles.foot_bodies)}
         self._slot[plant.GetBodyByName(BASE_BODY, handles.model).index()] = 4
@@ -145,6 +146,11 @@ class EnvInstance:
     def _parked(k: int) -> Convex:
         return box_hull(np.array([0.1 * (k % 32), 0.1 * (k // 32), PARK_Z]), np.full(3, 0.01),
                         np.eye(3))
+
+    @property
+    def pool_size(self) -> int:
+        """How many terrain boxes this world holds."""
+        return len(self._pool)
 
     # --- per-episode configuration -------------------------------------------------------
     def set_tile(self, tile: Tile) -> None:
@@ -194,6 +200,11 @@ class EnvInstance:
 
     def positions_velocities(self) -> np.ndarray:
         return self.plant.GetPositionsAndVelocities(self.plant_context)
+
+    def generalized_contact_forces(self) -> np.ndarray:
+        """(18,) the robot's generalized contact forces of the last step (sampled port; see
+        contacts.py): [moment (3), force (3) on the base, world frame; joint torques]."""
+        return self._tau_contact_port.Eval(self.plant_context)
 
     def read_contacts(self, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
         """Fills foot_force (4, 3) [N] (force on each foot, world frame) and body_contact (2,):

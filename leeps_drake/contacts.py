@@ -1,0 +1,108 @@
+"""Foot contact forces of a batch of A1s from the plant's generalized contact forces.
+
+Reading `ContactResults` costs a Python loop over every contact pair (~25 µs per env-step in
+`EnvInstance.read_contacts`). The plant's generalized contact forces port (18 numbers per robot,
+sampled at the step like the contact results) carries the same information whenever only the feet
+touch: each leg's three joint torques are J_c^T f for the foot force f at the contact point c,
+so f = J_c^-T tau_leg, one 3x3 solve per leg, batched over envs in numpy.
+
+The floating base's six entries then check the answer: their linear part is the sum of every
+contact force on the robot and their angular part the sum of moments about the base origin. A
+residual above `tolerance` means something other than a foot carries load (trunk, thigh, calf,
+a foot on a face whose normal is not up), and the env falls back to the exact loop for that env
+only. With the kinematics of the state at the *start* of the step (SAP's contact Jacobian is
+evaluated there) the estimate matches ContactResults to ~0.05 N on rough and stairs terrain
+(tests/test_contacts.py).
+
+Conventions: generalized velocities [w_WB (3), v_WB (3), joint rates] in the world frame for the
+base; foot forces are the forces on the feet, world frame, legs FL FR RL RR; the contact point is
+the bottom of the foot sphere (centre - FOOT_RADIUS * world z), where a foot standing on ground
+touches it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from leeps_drake.observations import (LINK_LENGTH, THIGH_OFFSET_Y, foot_positions_base,
+                                      quat_to_matrix)
+from leeps_drake.robot import FOOT_RADIUS
+
+# [N]; the angular residual [N*m] is compared as residual / MOMENT_ARM against the same number.
+DEFAULT_TOLERANCE = 0.25
+MOMENT_ARM = 0.1  # [m]
+
+
+def leg_jacobians(q_joints: np.ndarray, offset_b: np.ndarray) -> np.ndarray:
+    """(N, 4, 3, 3) d p / d (hip, thigh, calf) in the base frame of the point foot centre +
+    offset_b (N, 4, 3), rigidly attached to the calf; q_joints (N, 12) policy order."""
+    q = q_joints.reshape(-1, 4, 3)
+    h, t, c = q[..., 0], q[..., 1], q[..., 2]
+    L = LINK_LENGTH
+    st, stc, ct, ctc = np.sin(t), np.sin(t + c), np.cos(t), np.cos(t + c)
+    sh, ch = np.sin(h), np.cos(h)
+    xl, zl = -L * (st + stc), -L * (ct + ctc)  # foot in the leg plane (see foot_positions_base)
+    dx, dy, dz = offset_b[..., 0], offset_b[..., 1], offset_b[..., 2]
+    J = np.empty(q.shape[:2] + (3, 3))
+    # Hip axis x_B: d/dh of the foot, plus x_B x offset = (0, -dz, dy).
+    J[..., 0, 0] = 0.0
+    J[..., 1, 0] = -(THIGH_OFFSET_Y * sh + zl * ch) - dz
+    J[..., 2, 0] = THIGH_OFFSET_Y * ch - zl * sh + dy
+    # Thigh and calf axes (0, ch, sh); axis x offset = (ch dz - sh dy, sh dx, -ch dx).
+    ax, ay, az = ch * dz - sh * dy, sh * dx, -ch * dx
+    J[..., 0, 1] = zl + ax
+    J[..., 1, 1] = sh * xl + ay
+    J[..., 2, 1] = -ch * xl + az
+    J[..., 0, 2] = -L * ctc + ax
+    J[..., 1, 2] = -sh * L * stc + ay
+    J[..., 2, 2] = ch * L * stc + az
+    return J
+
+
+def step_start_pose(q_full: np.ndarray, v_full: np.ndarray, q_index: np.ndarray,
+                    v_index: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(R_WB (N, 3, 3), joint angles (N, 12)) at the start of the last physics step of length h,
+    from the state at its end: SAP advances q_{n+1} = q_n + h N(q_n) v_{n+1}, so the joints are
+    exact and the base rotation is undone by exp(-h w_W) (error O((h w)^2))."""
+    q_j = q_full[:, q_index] - h * v_full[:, v_index]
+    w = -h * v_full[:, 0:3]
+    angle = np.linalg.norm(w, axis=1)
+    k = w / np.maximum(angle, 1e-12)[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K -= np.swapaxes(K, 1, 2)
+    s, c = np.sin(angle)[:, None, None], (1.0 - np.cos(angle))[:, None, None]
+    rot = np.eye(3) + s * K + c * (K @ K)
+    return rot @ quat_to_matrix(q_full[:, 0:4]), q_j
+
+
+def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.ndarray,
+                                 v_index: np.ndarray, out: np.ndarray | None = None):
+    """Foot forces (N, 4, 3) [N] (world) and a residual (N,) [N] from generalized contact forces.
+
+    tau: (N, 18) the robot's generalized contact forces of a physics step; R (N, 3, 3) R_WB and
+    q_joints (N, 12) (policy order) at the start of that step; v_index: the joints' indices in
+    v, policy order. residual: max(|linear residual| [N], |angular residual| [N*m] /
+    MOMENT_ARM); small only if the feet alone explain tau (NaN if the input is not finite).
+    """
+    n = len(tau)
+    bad = ~(np.isfinite(tau).all(axis=1) & np.isfinite(R).all(axis=(1, 2))
+            & np.isfinite(q_joints).all(axis=1))
+    if bad.any():  # a broken state: solve a harmless stand-in, report a NaN residual
+        tau, R, q_joints = tau.copy(), R.copy(), q_joints.copy()
+        tau[bad], R[bad], q_joints[bad] = 0.0, np.eye(3), -1.5
+    offset_b = np.broadcast_to((-FOOT_RADIUS * R[:, 2, :])[:, None, :], (n, 4, 3))
+    J = leg_jacobians(q_joints, offset_b)
+    tau_leg = tau[:, v_index].reshape(n, 4, 3, 1)
+    f_b = np.linalg.solve(np.swapaxes(J, -1, -2), tau_leg)[..., 0]
+    if out is None:
+        out = np.empty((n, 4, 3))
+    np.einsum("nij,nkj->nki", R, f_b, out=out)
+    r_w = np.einsum("nij,nkj->nki", R, foot_positions_base(q_joints) + offset_b)
+    lin = tau[:, 3:6] - out.sum(axis=1)
+    rx, ry, rz = r_w[..., 0], r_w[..., 1], r_w[..., 2]  # sum of r x f (np.cross is slow)
+    fx, fy, fz = out[..., 0], out[..., 1], out[..., 2]
+    ang = tau[:, 0:3] - np.stack([(ry * fz - rz * fy).sum(axis=1), (rz * fx - rx * fz).sum(axis=1),
+                                  (rx * fy - ry * fx).sum(axis=1)], axis=1)
+    residual = np.maximum(np.linalg.norm(lin, axis=1), np.linalg.norm(ang, axis=1) / MOMENT_ARM)
+    residual[bad] = np.nan
+    return out, residual

@@ -1,0 +1,99 @@
+"""Foot forces from the generalized contact forces (contacts.py) against Drake's ContactResults,
+and the env's growing terrain pools."""
+import numpy as np
+import pytest
+
+from leeps_drake.contacts import foot_forces_from_generalized, leg_jacobians
+from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
+from leeps_drake.observations import foot_positions_base
+from leeps_drake.robot import DEFAULT_Q
+from tests.test_env import place_base
+
+
+def test_leg_jacobians_match_finite_differences_of_the_foot_kinematics():
+    rng = np.random.default_rng(0)
+    q = DEFAULT_Q + rng.uniform(-0.4, 0.4, size=(5, 12))
+    J = leg_jacobians(q, np.zeros((5, 4, 3)))
+    eps = 1e-6
+    for k in range(3):
+        dq = np.zeros(12)
+        dq[k::3] = eps
+        fd = (foot_positions_base(q + dq) - foot_positions_base(q - dq)) / (2 * eps)
+        np.testing.assert_allclose(J[..., k], fd, atol=1e-8)
+
+
+def test_a_known_foot_force_is_recovered_and_an_unexplained_wrench_is_flagged():
+    rng = np.random.default_rng(1)
+    q = DEFAULT_Q + rng.uniform(-0.3, 0.3, size=(3, 12))
+    R = np.repeat(np.eye(3)[None], 3, axis=0)
+    f = rng.normal(0.0, 30.0, size=(3, 4, 3))
+    offset = np.broadcast_to([0.0, 0.0, -0.02], (3, 4, 3))
+    J = leg_jacobians(q, offset)
+    tau = np.zeros((3, 18))
+    tau[:, 6:] = np.einsum("nlij,nli->nlj", J, f).reshape(3, 12)
+    r = foot_positions_base(q) + offset
+    tau[:, 3:6] = f.sum(axis=1)
+    tau[:, 0:3] = np.cross(r, f).sum(axis=1)
+    v_index = np.arange(6, 18)
+    est, residual = foot_forces_from_generalized(tau, R, q, v_index)
+    np.testing.assert_allclose(est, f, atol=1e-9)
+    assert np.all(residual < 1e-9)
+    tau[1, 5] += 5.0  # 5 N more than the feet carry: something else touches
+    _, residual = foot_forces_from_generalized(tau, R, q, v_index)
+    assert residual[1] == pytest.approx(5.0) and residual[0] < 1e-9
+    tau[2, 0] = np.nan
+    _, residual = foot_forces_from_generalized(tau, R, q, v_index)
+    assert np.isnan(residual[2])
+
+
+@pytest.mark.parametrize("time_step", [0.02, 0.01])
+def test_env_foot_forces_match_contact_results(time_step):
+    cfg = EnvConfig(num_envs=4, seed=2, terrain_pool_size=8,
+                    curriculum=CurriculumConfig(kinds=["rough", "stairs"], max_init_level=9))
+    cfg.scene.physics.time_step = time_step
+    env = LeepsEnv(cfg)
+    env.reset()
+    rng = np.random.default_rng(0)
+    exact_f, exact_b = np.zeros((4, 3)), np.zeros(2, bool)
+    errors = []
+    for _ in range(60):
+        _, _, done, _ = env.step(rng.uniform(-0.7, 0.7, size=(4, 12)))
+        for i in np.flatnonzero(~done):  # a reset env's state is the next episode's
+            env.instances[i].read_contacts(exact_f, exact_b)
+            np.testing.assert_array_equal(env.body_contact[i], exact_b)
+            errors.append(np.abs(env.foot_force[i] - exact_f).max())
+    assert len(errors) > 200 and max(errors) < 0.5  # [N]; feet carry ~30 N each
+    assert np.mean(np.linalg.norm(env.foot_force, axis=2) > 1.0) > 0.3  # feet do touch
+
+
+def test_a_trunk_on_the_ground_is_read_exactly():
+    env = LeepsEnv(EnvConfig(num_envs=2, terrain_pool_size=8))
+    env.reset()
+    for _ in range(5):
+        env.step(np.zeros((2, 12)))
+    assert env.exact_contact_reads == 0  # standing: the feet explain everything
+    # Upside down, the trunk's top face (0.057 m above its centre) 3 mm into the ground.
+    place_base(env, 0, env.q_full[0, 4:6], z=0.054, quat_wxyz=[0.0, 1.0, 0.0, 0.0])
+    env.step(np.zeros((2, 12)))
+    assert env.exact_contact_reads == 1  # env 0 only
+    assert env.body_contact[0, 0] and not env.body_contact[1].any()
+
+
+def test_terrain_pools_grow_to_fit_and_do_not_change_the_rollout():
+    def run(pool):
+        env = LeepsEnv(EnvConfig(num_envs=3, seed=3, terrain_pool_size=pool, curriculum=(
+            CurriculumConfig(kinds=["rough", "stairs", "flat"], max_init_level=9))))
+        env.reset()
+        rng = np.random.default_rng(0)
+        frames = []
+        for _ in range(30):
+            obs, _, _, _ = env.step(rng.uniform(-1, 1, (3, 12)))
+            frames.append(obs["proprio"].copy())
+        return np.array(frames), env
+
+    small, env = run(1)
+    assert all(i.pool_size >= t.num_boxes and i.pool_size % 16 == 0
+               for i, t in zip(env.instances[:2], env.tiles[:2]))
+    assert env.instances[2].pool_size == 1  # flat needs one box
+    big, _ = run(64)
+    np.testing.assert_array_equal(small, big)
