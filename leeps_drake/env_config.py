@@ -51,8 +51,8 @@ class CurriculumConfig:
     num_levels: int = 10
     max_init_level: int = 0  # paper: robots start at the easiest level
     tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
-    # Share of the envs per kind, relative (kind -> weight; a kind not named weighs 1). Empty:
-    # equal blocks.
+    # Share of the envs per kind, relative (kind -> weight; a kind not named weighs 1; a named
+    # kind not in `kinds` has no effect). Empty: equal blocks.
     kind_weights: dict[str, float] = field(default_factory=dict)
     # >= 0: every tile at this difficulty and no level changes (evaluation); < 0: curriculum.
     eval_difficulty: float = -1.0
@@ -66,10 +66,12 @@ class CurriculumConfig:
                              f"known: {', '.join(GENERATORS)}")
         if not self.kinds:
             raise ValueError("curriculum.kinds is empty")
-        stray = [k for k in self.kind_weights if k not in self.kinds]
+        # A known kind that the curriculum does not use may keep a weight (YAML overrides merge
+        # maps, so a run narrowed to fewer kinds cannot drop it); an unknown one is a typo.
+        stray = [k for k in self.kind_weights if k not in GENERATORS]
         if stray:
-            raise ValueError(f"curriculum.kind_weights names {', '.join(stray)}, not in "
-                             f"curriculum.kinds ({', '.join(self.kinds)})")
+            raise ValueError(f"unknown terrain kind(s) {', '.join(stray)} in "
+                             f"curriculum.kind_weights; known: {', '.join(GENERATORS)}")
         bad = [k for k, w in self.kind_weights.items() if not float(w) >= 0.0]
         if bad:
             raise ValueError(f"curriculum.kind_weights must be >= 0; got {bad}")

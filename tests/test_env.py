@@ -251,12 +251,13 @@ def test_bad_config_file_and_direct_construction_fail_early(tmp_path):
         LeepsEnv(small_config(num_envs=1, kinds=("flat", "lava")))
 
 
-def test_kind_weights_name_only_curriculum_kinds():
+def test_kind_weights_size_blocks_and_name_known_kinds():
     cfg = small_config(num_envs=4, kinds=("flat", "stairs"))
     cfg.curriculum.kind_weights = {"stairs": 3.0}
     env = LeepsEnv(cfg)
     assert [env.curriculum.kind_of(i) for i in range(4)] == ["flat"] + ["stairs"] * 3
-    env.close() if hasattr(env, "close") else None
-    cfg.curriculum.kind_weights = {"gap": 2.0}
-    with pytest.raises(ValueError, match="kind_weights names gap, not in curriculum.kinds"):
+    cfg.curriculum.kind_weights = {"stairs": 3.0, "gap": 2.0}  # gap is not used: no effect
+    assert [LeepsEnv(cfg).curriculum.kind_of(i) for i in range(4)] == ["flat"] + ["stairs"] * 3
+    cfg.curriculum.kind_weights = {"lava": 2.0}
+    with pytest.raises(ValueError, match="unknown terrain kind.*lava.*kind_weights"):
         LeepsEnv(cfg)
