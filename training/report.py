@@ -6,7 +6,8 @@ Prints samples, learn() wall time (restarts excluded), samples/s, the share of w
 collection (simulation + policy inference in the workers) against the PPO update, and per
 terrain kind: the best and latest trailing mean of the training success rate (episodes that end
 within the success radius of their target, at the env's own curriculum level), the wall time and
-samples at which that mean first reached 0.5 and 0.8, and the mean and highest curriculum level.
+samples at which that mean first reached 0.5, 0.8 and 0.9, and the mean and highest curriculum
+level.
 Success here is measured under the training curriculum; training/evaluate.py measures it at a
 fixed difficulty.
 """
@@ -84,15 +85,15 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
         *([f"{paused.sum()} paused iteration(s): {excess[-1] / 60:.1f} min taken out"]
           if paused.any() else []),
         f"success = trailing mean over {window} iterations with episodes of that kind",
-        "| kind | best success | latest | first >= 0.5 | first >= 0.8 | mean level (latest) "
-        "| highest mean level | highest level |",
-        "|---|---|---|---|---|---|---|---|"]
+        "| kind | best success | latest | first >= 0.5 | first >= 0.8 | first >= 0.9 "
+        "| mean level (latest) | highest mean level | highest level |",
+        "|---|---|---|---|---|---|---|---|---|"]
     kinds = sorted(k.split("/")[-1] for k in cols if k.startswith("Episode/success/"))
 
     def at(i):
         if i is None:
             return "--"
-        return f"{(wall[i] - w0) / 60:.0f} min, {(samples[i] - s0) / 1e6:.2f}M"
+        return f"{(wall[i] - w0) / 60:.1f} min, {(samples[i] - s0) / 1e6:.2f}M"
     for kind in kinds:
         sm = trailing_mean(cols[f"Episode/success/{kind}"], window)
         if np.all(np.isnan(sm)):
@@ -104,7 +105,7 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
         finite = ~np.isnan(level)
         lines.append(
             f"| {kind} | {np.nanmax(sm):.2f} | {sm[-1]:.2f} | {at(first_reaching(sm, 0.5))} | "
-            f"{at(first_reaching(sm, 0.8))} | "
+            f"{at(first_reaching(sm, 0.8))} | {at(first_reaching(sm, 0.9))} | "
             f"{(lm[-1] if finite.any() else math.nan):.1f} | "
             f"{(np.nanmax(lm) if finite.any() else math.nan):.1f} | "
             f"{(int(np.nanmax(top)) if np.isfinite(top).any() else '--')} |")

@@ -27,6 +27,8 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
     assert "0.00M samples in 0.06 h of learn() wall time (10 samples/s" in text
     assert "collection 75%, PPO update 25%" in text
     row = next(line for line in text.splitlines() if line.startswith("| flat"))
-    # mean of the last 4 >= 0.8 first at iteration 13: 140 s (2 min), 1400 samples
-    assert row.split("|")[5].strip() == "2 min, 0.00M"
-    assert row.split("|")[8].strip() == "3"
+    # mean of the last 4 >= 0.8 first at iteration 13: 140 s of learn() time (2.3 min),
+    # 1400 samples; >= 0.9 (all 4 successes) at iteration 13 too
+    assert row.split("|")[5].strip() == "2.3 min, 0.00M"
+    assert row.split("|")[6].strip() == "2.3 min, 0.00M"
+    assert row.split("|")[9].strip() == "3"
