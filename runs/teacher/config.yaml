@@ -22,7 +22,7 @@ env:
   task_start: 6.0
   success_radius: 0.5
   history_length: 10
-  terrain_pool_size: 160
+  terrain_pool_size: 16
   scan:
     terrain_grids:
     - x_min: -0.3
@@ -91,6 +91,11 @@ env:
     num_levels: 10
     max_init_level: 0
     tile_refresh_episodes: 4
+    kind_weights:
+      flat: 0.5
+      rough: 0.75
+      slope: 0.75
+      stairs: 2.5
     eval_difficulty: -1.0
   depth_enabled: false
   depth:
@@ -109,6 +114,8 @@ env:
     out_height: 58
     update_rate: 10.0
     latency_frames: 1
+  contact_tolerance: 0.25
+  exact_contacts: false
 teacher:
   runner:
     seed: 1
