@@ -8,11 +8,11 @@ so f = J_c^-T tau_leg, one 3x3 solve per leg, batched over envs in numpy.
 
 The floating base's six entries then check the answer: their linear part is the sum of every
 contact force on the robot and their angular part the sum of moments about the base origin. A
-residual above `tolerance` means something other than a foot carries load (trunk, thigh, calf,
-a foot on a face whose normal is not up), and the env falls back to the exact loop for that env
-only. With the kinematics of the state at the *start* of the step (SAP's contact Jacobian is
-evaluated there) the estimate matches ContactResults to ~0.05 N on rough and stairs terrain
-(tests/test_contacts.py).
+residual above the env's `contact_tolerance` means something other than a foot carries load
+(trunk, thigh, calf, a foot on a face whose normal is not up), and the env falls back to the
+exact loop for that env only. With the kinematics of the state at the *start* of the step (SAP's
+contact Jacobian is evaluated there) the estimate matched ContactResults to within 0.09 N at
+dt 0.02 and 0.05 N at dt 0.01 on rough and stairs terrain (tests/test_contacts.py).
 
 Conventions: generalized velocities [w_WB (3), v_WB (3), joint rates] in the world frame for the
 base; foot forces are the forces on the feet, world frame, legs FL FR RL RR; the contact point is
@@ -27,9 +27,7 @@ from leeps_drake.observations import (LINK_LENGTH, THIGH_OFFSET_Y, foot_position
                                       quat_to_matrix)
 from leeps_drake.robot import FOOT_RADIUS
 
-# [N]; the angular residual [N*m] is compared as residual / MOMENT_ARM against the same number.
-DEFAULT_TOLERANCE = 0.25
-MOMENT_ARM = 0.1  # [m]
+MOMENT_ARM = 0.1  # [m] the angular residual [N*m] counts as residual / MOMENT_ARM [N]
 
 
 def leg_jacobians(q_joints: np.ndarray, offset_b: np.ndarray) -> np.ndarray:

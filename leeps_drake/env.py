@@ -173,13 +173,17 @@ class LeepsEnv:
         if self.cfg.exact_contacts:
             exact = range(self.num_envs)
         else:
-            if self._substeps == 1:  # the last _observe's rotations are the step's start
-                R, q_j = self._R, self._q_start[:, self._qi]
+            if self._substeps == 1:
+                R = obs_mod.quat_to_matrix(self._q_start[:, 0:4])
+                q_j = self._q_start[:, self._qi]
             else:
                 R, q_j = step_start_pose(self.q_full, self.v_full, self._qi, self._vi,
                                          self.cfg.scene.physics.time_step)
-            _, residual = foot_forces_from_generalized(self._tau_contact, R, q_j, self._vi,
-                                                       out=self.foot_force)
+            try:
+                _, residual = foot_forces_from_generalized(self._tau_contact, R, q_j, self._vi,
+                                                           out=self.foot_force)
+            except np.linalg.LinAlgError:  # a singular leg Jacobian (a straight knee)
+                residual = np.full(self.num_envs, np.nan)
             self.body_contact[:] = False
             exact = np.flatnonzero(~(residual <= self.cfg.contact_tolerance))
         for i in exact:

@@ -52,7 +52,8 @@ class CurriculumConfig:
     max_init_level: int = 0  # paper: robots start at the easiest level
     tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
     # Share of the envs per kind, relative (kind -> weight; a kind not named weighs 1; a named
-    # kind not in `kinds` has no effect). Empty: equal blocks.
+    # kind not in `kinds` has no effect). Empty or all equal: equal blocks. Each worker process
+    # splits its own envs this way (and gives every weighted kind at least one).
     kind_weights: dict[str, float] = field(default_factory=dict)
     # >= 0: every tile at this difficulty and no level changes (evaluation); < 0: curriculum.
     eval_difficulty: float = -1.0
@@ -72,9 +73,10 @@ class CurriculumConfig:
         if stray:
             raise ValueError(f"unknown terrain kind(s) {', '.join(stray)} in "
                              f"curriculum.kind_weights; known: {', '.join(GENERATORS)}")
-        bad = [k for k, w in self.kind_weights.items() if not float(w) >= 0.0]
+        bad = [k for k, w in self.kind_weights.items() if not 0.0 <= float(w) < float("inf")]
         if bad:
-            raise ValueError(f"curriculum.kind_weights must be >= 0; got {bad}")
+            raise ValueError(f"curriculum.kind_weights must be finite and >= 0; got "
+                             f"{', '.join(f'{k}: {self.kind_weights[k]}' for k in bad)}")
 
     def weights(self) -> list[float] | None:
         """One weight per kind, or None for equal blocks."""
@@ -111,7 +113,9 @@ class EnvConfig:
     depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
     # Foot forces come from the generalized contact forces (contacts.py); an env whose feet
     # alone leave a residual above contact_tolerance [N] (a trunk, thigh or calf touching) is
-    # read from ContactResults. exact_contacts: always read ContactResults (slower).
+    # read from ContactResults. So a body contact carrying less than about that force goes
+    # unseen (no termination, no collision penalty). exact_contacts: always read
+    # ContactResults (every touching pair counts; ~25 us more per env-step).
     contact_tolerance: float = 0.25
     exact_contacts: bool = False
 

@@ -208,7 +208,9 @@ class EnvInstance:
 
     def read_contacts(self, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
         """Fills foot_force (4, 3) [N] (force on each foot, world frame) and body_contact (2,):
-        [trunk touches something, a thigh or calf touches something]."""
+        [trunk touches something, a thigh or calf touches something], from ContactResults (every
+        touching pair counts). LeepsEnv reads this only for envs whose generalized contact
+        forces the feet alone do not explain (contacts.py)."""
         foot_force[:] = 0.0
         body_contact[:] = False
         results = self._contact_port.Eval(self.plant_context)

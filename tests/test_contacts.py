@@ -10,15 +10,36 @@ from leeps_drake.robot import DEFAULT_Q
 from tests.test_env import place_base
 
 
-def test_leg_jacobians_match_finite_differences_of_the_foot_kinematics():
+def _calf_rotation(q):
+    """(N, 4, 3, 3) calf orientation in the base frame: R_x(hip) R_y(thigh + calf)."""
+    q = q.reshape(-1, 4, 3)
+    h, a = q[..., 0], q[..., 1] + q[..., 2]
+    Rx = np.zeros(h.shape + (3, 3))
+    Rx[..., 0, 0] = 1.0
+    Rx[..., 1, 1], Rx[..., 1, 2], Rx[..., 2, 1], Rx[..., 2, 2] = (np.cos(h), -np.sin(h),
+                                                                  np.sin(h), np.cos(h))
+    Ry = np.zeros(h.shape + (3, 3))
+    Ry[..., 1, 1] = 1.0
+    Ry[..., 0, 0], Ry[..., 0, 2], Ry[..., 2, 0], Ry[..., 2, 2] = (np.cos(a), np.sin(a),
+                                                                  -np.sin(a), np.cos(a))
+    return Rx @ Ry
+
+
+def test_leg_jacobians_match_finite_differences_of_a_point_on_the_calf():
     rng = np.random.default_rng(0)
-    q = DEFAULT_Q + rng.uniform(-0.4, 0.4, size=(5, 12))
-    J = leg_jacobians(q, np.zeros((5, 4, 3)))
+    q0 = DEFAULT_Q + rng.uniform(-0.4, 0.4, size=(5, 12))
+    offset = rng.uniform(-0.03, 0.03, size=(5, 4, 3))  # base frame, at q0
+    local = np.einsum("nlji,nlj->nli", _calf_rotation(q0), offset)  # in the calf frame
+
+    def point(q):
+        return foot_positions_base(q) + np.einsum("nlij,nlj->nli", _calf_rotation(q), local)
+    np.testing.assert_allclose(point(q0), foot_positions_base(q0) + offset, atol=1e-12)
+    J = leg_jacobians(q0, offset)
     eps = 1e-6
     for k in range(3):
         dq = np.zeros(12)
         dq[k::3] = eps
-        fd = (foot_positions_base(q + dq) - foot_positions_base(q - dq)) / (2 * eps)
+        fd = (point(q0 + dq) - point(q0 - dq)) / (2 * eps)
         np.testing.assert_allclose(J[..., k], fd, atol=1e-8)
 
 
@@ -62,7 +83,8 @@ def test_env_foot_forces_match_contact_results(time_step):
             env.instances[i].read_contacts(exact_f, exact_b)
             np.testing.assert_array_equal(env.body_contact[i], exact_b)
             errors.append(np.abs(env.foot_force[i] - exact_f).max())
-    assert len(errors) > 200 and max(errors) < 0.5  # [N]; feet carry ~30 N each
+    assert len(errors) > 200 and max(errors) < 0.2  # [N]; feet carry ~30 N each
+    assert env.exact_contact_reads < 0.1 * 4 * 60  # the estimate, not the fallback, was used
     assert np.mean(np.linalg.norm(env.foot_force, axis=2) > 1.0) > 0.3  # feet do touch
 
 
@@ -77,6 +99,22 @@ def test_a_trunk_on_the_ground_is_read_exactly():
     env.step(np.zeros((2, 12)))
     assert env.exact_contact_reads == 1  # env 0 only
     assert env.body_contact[0, 0] and not env.body_contact[1].any()
+
+
+def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
+    env = LeepsEnv(EnvConfig(num_envs=2, terrain_pool_size=8))
+    env.reset()
+    for _ in range(3):
+        env.step(np.zeros((2, 12)))
+    c = np.cos(np.pi / 4)
+    place_base(env, 0, env.q_full[0, 4:6], z=0.12, quat_wxyz=[c, c, 0.0, 0.0])  # roll pi/2
+    env._base()  # the env's rotations follow the state placed by hand
+    env.step(np.zeros((2, 12)))
+    exact_f, exact_b = np.zeros((4, 3)), np.zeros(2, bool)
+    env.instances[0].read_contacts(exact_f, exact_b)
+    assert exact_b[1]  # a thigh or calf touches
+    np.testing.assert_array_equal(env.body_contact[0], exact_b)
+    np.testing.assert_allclose(env.foot_force[0], exact_f)
 
 
 def test_terrain_pools_grow_to_fit_and_do_not_change_the_rollout():

@@ -31,7 +31,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     from leeps_drake.env import LeepsEnv
     env_cfg = checkpoint.env_config
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
-                              tile_refresh_episodes=1)
+                              tile_refresh_episodes=1, kind_weights={})
     teacher = checkpoint.teacher
     successes, traversed = [], []
     round_ = 0

@@ -108,34 +108,34 @@ class TerrainCurriculum:
         saved_kind = np.array(state["kind_index"], dtype=int)
         saved = np.array(state["levels"], dtype=int)
         # Resuming with other kind weights: an env that keeps its kind keeps its level; one that
-        # changes kind starts at the (rounded down) mean saved level of its new kind.
+        # changes kind starts at the (rounded down) mean saved level of its new kind, or at 0 if
+        # no saved env had that kind.
+        levels = saved.copy()
         moved = saved_kind != self.kind_index
         for k in np.unique(self.kind_index[moved]):
             of_kind = saved_kind == k
-            saved[moved & (self.kind_index == k)] = int(saved[of_kind].mean()) if np.any(
+            levels[moved & (self.kind_index == k)] = int(saved[of_kind].mean()) if np.any(
                 of_kind) else 0
-        self.levels = saved
+        self.levels = levels
         self._rng.bit_generator.state = state["rng_state"]
-
-    def changed_envs(self, state: dict) -> int:
-        """How many envs a saved state puts on another kind than this curriculum does."""
-        return int(np.sum(np.array(state["kind_index"]) != self.kind_index))
 
 
 def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None = None
                 ) -> np.ndarray:
     """Kind index per env, in contiguous blocks sized in proportion to `weights`."""
-    if weights is None:
-        return (np.arange(num_envs) * num_kinds) // num_envs
-    w = np.asarray(weights, dtype=float)
-    if w.shape != (num_kinds,) or np.any(w < 0) or not np.any(w > 0):
-        raise ValueError(f"kind weights must be {num_kinds} numbers >= 0, not all 0; got "
+    w = None if weights is None else np.asarray(weights, dtype=float)
+    if w is not None and (w.shape != (num_kinds,) or not np.all(np.isfinite(w))
+                          or np.any(w < 0) or not np.any(w > 0)):
+        raise ValueError(f"kind weights must be {num_kinds} finite numbers >= 0, not all 0; got "
                          f"{list(weights)}")
+    if w is None or np.all(w == w[0]):  # equal weights: legged_gym's blocks
+        return (np.arange(num_envs) * num_kinds) // num_envs
     share = w / w.sum() * num_envs
     count = np.floor(share).astype(int)
     if num_envs >= np.count_nonzero(w):  # every weighted kind gets an env first
         count = np.maximum(count, (w > 0).astype(int))
-    while count.sum() > num_envs:  # the minimum of 1 overshot: take from the largest surplus
+    while count.sum() > num_envs:  # the minimum of 1 overshot: take one env back from the
+        # kind with more than one whose share is the least above its count
         count[np.argmax(np.where(count > 1, count - share, -np.inf))] -= 1
     order = np.argsort(-(share - count), kind="stable")
     for k in order[:num_envs - count.sum()]:

@@ -126,13 +126,15 @@ def test_kind_weights_size_the_blocks():
                           weights=[1.0, 3.0, 1.0])
     assert [c.kind_of(i) for i in range(10)] == ["gap"] * 2 + ["barrier"] * 6 + ["tunnel"] * 2
     # Equal weights are the plain blocks; every weighted kind gets an env, a 0 weight none.
-    np.testing.assert_array_equal(kind_blocks(20, 10, [1.0] * 10), kind_blocks(20, 10))
+    for n in (6, 10, 14, 20):
+        np.testing.assert_array_equal(kind_blocks(n, 4, [2.0] * 4), kind_blocks(n, 4))
     np.testing.assert_array_equal(np.bincount(kind_blocks(3, 3, [1, 1, 10]), minlength=3),
                                   [1, 1, 1])
     np.testing.assert_array_equal(np.bincount(kind_blocks(5, 3, [0, 1, 1]), minlength=3),
                                   [0, 3, 2])
-    with pytest.raises(ValueError, match="kind weights must be 3 numbers"):
-        kind_blocks(5, 3, [1, -1, 1])
+    for bad in ([1, -1, 1], [1, float("inf"), 1], [0, 0, 0]):
+        with pytest.raises(ValueError, match="kind weights must be 3 finite numbers"):
+            kind_blocks(5, 3, bad)
 
 
 def test_resume_with_other_weights_keeps_levels_of_envs_that_keep_their_kind():
@@ -141,9 +143,19 @@ def test_resume_with_other_weights_keeps_levels_of_envs_that_keep_their_kind():
     state = a.state_dict()
     b = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=6,
                           weights=[1.0, 1.0, 4.0])  # gap, barrier, tunnel x4
-    assert b.changed_envs(state) == 3
     b.load_state_dict(state)
     # Env 0 stays gap (4); env 1 moves gap -> barrier and gets barrier's saved mean (2); envs
     # 2, 3 move barrier -> tunnel and get tunnel's (7); envs 4, 5 stay tunnel.
     assert [b.kind_of(i) for i in range(6)] == ["gap", "barrier"] + ["tunnel"] * 4
     np.testing.assert_array_equal(b.levels, [4, 2, 7, 7, 7, 7])
+
+
+def test_resume_migration_uses_the_saved_levels_of_each_new_kind():
+    kinds = ("a", "b", "c", "d")
+    old = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=8)
+    old.levels[:] = [0, 0, 2, 2, 5, 5, 9, 9]  # a a b b c c d d
+    new = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=8,
+                            weights=[2.0, 3.0, 2.0, 1.0])
+    new.load_state_dict(old.state_dict())
+    expect = {"a": 0, "b": 2, "c": 5, "d": 9}  # every env moved or kept gets its kind's level
+    assert [int(v) for v in new.levels] == [expect[new.kind_of(i)] for i in range(8)]

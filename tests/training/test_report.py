@@ -20,15 +20,16 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
         w = csv.writer(f)
         w.writerow(names)
         for i in range(20):
-            w.writerow([i, 100 * (i + 1), 10.0 * (i + 1), 7.5, 2.5, 10.0,
-                        1.0 if i >= 10 else 0.0, i / 10, i // 5])
+            success = 0.0 if i < 10 else 0.85 if i < 14 else 1.0
+            w.writerow([i, 100 * (i + 1), 10.0 * (i + 1), 7.5, 2.5, 10.0, success, i / 10,
+                        i // 5])
     text = report(tmp_path, window=4)
     # 20 iterations of 100 samples in 10 s each
     assert "0.00M samples in 0.06 h of learn() wall time (10 samples/s" in text
     assert "collection 75%, PPO update 25%" in text
     row = next(line for line in text.splitlines() if line.startswith("| flat"))
-    # mean of the last 4 >= 0.8 first at iteration 13: 140 s of learn() time (2.3 min),
-    # 1400 samples; >= 0.9 (all 4 successes) at iteration 13 too
+    # mean of the last 4: 0.85 at iteration 13 (140 s of learn() time, 2.3 min, 1400 samples),
+    # 0.8875 at 14, 0.925 at 15 (160 s, 2.7 min)
     assert row.split("|")[5].strip() == "2.3 min, 0.00M"
-    assert row.split("|")[6].strip() == "2.3 min, 0.00M"
+    assert row.split("|")[6].strip() == "2.7 min, 0.00M"
     assert row.split("|")[9].strip() == "3"
