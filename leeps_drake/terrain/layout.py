@@ -106,7 +106,7 @@ def merge_coplanar(boxes: list, tol: float = 1e-9) -> list:
     equal = np.all(np.abs(lohi[:, None] - lohi[None]) <= tol, axis=2)
     earlier = np.tri(len(lohi), k=-1, dtype=bool).T  # earlier[j, k]: j < k
     np.fill_diagonal(inside, False)
-    lohi = list(lohi[~np.any(inside & (earlier | ~equal), axis=0)])
+    lohi = split_t_junctions(list(lohi[~np.any(inside & (earlier | ~equal), axis=0)]), tol)
     merged = True
     while merged:
         merged = False
@@ -127,6 +127,53 @@ def merge_coplanar(boxes: list, tol: float = 1e-9) -> list:
                     out_keys.append(keys[i])
             lohi = out
     return [(0.5 * (b[:3] + b[3:]), b[3:] - b[:3], IDENTITY) for b in lohi] + rotated
+
+
+def split_t_junctions(lohi: list, tol: float = 1e-9) -> list:
+    """Splits boxes ([lo(3), hi(3)] rows) at a T-junction so that the pieces can fuse.
+
+    Where two boxes with the same z extent abut along x (or y) but one is narrower across (a log
+    meeting a platform at its height), the wider one is cut at the narrower one's side edges.
+    merge_coplanar then fuses the matching strips into one box through the junction, so a foot
+    crossing it meets no face; the cuts leave seams along the direction of travel instead.
+    """
+    boxes = [np.array(b, dtype=float) for b in lohi]
+    changed = True
+    while changed:
+        changed = False
+        for axis in (0, 1):
+            across = 1 - axis
+            for i in range(len(boxes)):
+                for j in range(len(boxes)):
+                    a, b = boxes[i], boxes[j]
+                    if (i == j or abs(a[axis + 3] - b[axis]) > tol
+                            or abs(a[2] - b[2]) > tol or abs(a[5] - b[5]) > tol):
+                        continue  # not abutting along axis (a before b) with equal z extents
+                    lo = max(a[across], b[across])
+                    hi = min(a[across + 3], b[across + 3])
+                    if hi <= lo + tol:
+                        continue  # they only touch at a corner or not at all
+                    for k in (i, j):  # cut each box at the other's edges inside its span
+                        box = boxes[k]
+                        cuts = [c for c in (lo, hi)
+                                if box[across] + tol < c < box[across + 3] - tol]
+                        if cuts:
+                            edges = [box[across], *cuts, box[across + 3]]
+                            pieces = []
+                            for e0, e1 in zip(edges[:-1], edges[1:]):
+                                piece = box.copy()
+                                piece[across], piece[across + 3] = e0, e1
+                                pieces.append(piece)
+                            boxes[k] = pieces[0]
+                            boxes.extend(pieces[1:])
+                            changed = True
+                    if changed:
+                        break
+                if changed:
+                    break
+            if changed:
+                break
+    return boxes
 
 
 def obstacle(boxes: list, length: float, critical_name: str,

@@ -73,6 +73,19 @@ def test_merging_keeps_every_tile_map(kind):
         raw = make_tile(kind, 0.7, np.random.default_rng(3))
     finally:
         layout.merge_coplanar = keep
-    assert tile.num_boxes <= raw.num_boxes
+    # Only a T-junction (the log meeting the platforms) adds boxes: its cuts.
+    assert tile.num_boxes <= raw.num_boxes + (2 if kind in ("log_bridge", "course") else 0)
     np.testing.assert_allclose(tile.height, raw.height, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tile.ceiling, raw.ceiling, rtol=0, atol=1e-12)
+
+
+def test_a_log_flush_with_the_platforms_becomes_one_box_with_its_strips():
+    tile = make_tile("log_bridge", 0.5, np.random.default_rng(0))
+    lo, hi = tile.box_centers - tile.box_sizes / 2, tile.box_centers + tile.box_sizes / 2
+    # One box runs under the centre line from the start platform over the log to the landing:
+    # a foot walking onto or off the log crosses no face.
+    through = (lo[:, 0] <= -0.99) & (hi[:, 0] >= tile.target[0]) & (np.abs(hi[:, 2]) < 1e-12)
+    assert through.sum() == 1
+    k = int(np.flatnonzero(through)[0])
+    np.testing.assert_allclose([lo[k, 1], hi[k, 1]], [-0.27, 0.27], atol=1e-9)  # 0.54 m log
+    assert tile.num_boxes == 5  # and the platforms' two side pieces each
