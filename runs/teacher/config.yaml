@@ -179,7 +179,7 @@ teacher:
     value_loss_coef: 1.0
     use_clipped_value_loss: true
     entropy_coef: 0.0
-    learning_rate: 0.0002
+    learning_rate: 0.0001
     schedule: fixed
     desired_kl: 0.01
     min_learning_rate: 1.0e-05
