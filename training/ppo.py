@@ -155,7 +155,14 @@ class PPO:
                     if cfg.roa.enabled else 0.0)
         sums: dict[str, float] = {}
         num_batches = 0
-        for batch in storage.mini_batches(cfg.num_mini_batches, cfg.num_learning_epochs):
+        extras = {}
+        if cfg.roa.enabled:
+            # phi does not change during the PPO epochs (update_adaptation runs after them):
+            # its latent for the whole rollout once, not per minibatch and epoch.
+            with torch.no_grad():
+                extras["z_hist"] = self.adaptation(storage.flat_obs())
+        for batch in storage.mini_batches(cfg.num_mini_batches, cfg.num_learning_epochs,
+                                          extras):
             ev = self.actor_critic.evaluate(batch.obs, batch.actions, **batch.overrides)
             with torch.no_grad():
                 kl = gaussian_kl(batch.old_mean, batch.old_std, ev.mean, ev.std).item()
@@ -183,9 +190,8 @@ class PPO:
             metrics = {"surrogate_loss": surrogate_loss.item(), "value_loss": value_loss.item(),
                        "entropy": entropy.item(), "kl": kl}
             if cfg.roa.enabled:
-                with torch.no_grad():
-                    z_hist = self.adaptation(batch.obs)
-                reg = roa_regularization(self.actor_critic.encode_factors(batch.obs), z_hist)
+                reg = roa_regularization(self.actor_critic.encode_factors(batch.obs),
+                                         batch.extras["z_hist"])
                 loss = loss + roa_coef * reg
                 metrics["roa_reg"] = reg.item()
             self._step(self.optimizer, self.actor_critic, loss)

@@ -51,6 +51,7 @@ class MiniBatch(NamedTuple):
     old_mean: torch.Tensor  # (B, A)
     old_std: torch.Tensor  # (B, A)
     overrides: dict[str, torch.Tensor]  # actor inputs used in the rollout ("priv", "z"), (B, size)
+    extras: dict[str, torch.Tensor]  # per-sample tensors handed to mini_batches, (B, ...)
 
 
 class RolloutStorage:
@@ -110,10 +111,18 @@ class RolloutStorage:
         self.returns, self.advantages = compute_gae(self.rewards, self.values, self.dones,
                                                     last_values, gamma, lam)
 
-    def mini_batches(self, num_mini_batches: int, num_epochs: int) -> Iterator[MiniBatch]:
+    def flat_obs(self) -> dict[str, torch.Tensor]:
+        """The rollout's observations as (T * N, size) views, in mini_batches' sample order."""
+        total = self.num_steps * self.num_envs
+        return {g: b.reshape(total, *b.shape[2:]) for g, b in self.obs.items()}
+
+    def mini_batches(self, num_mini_batches: int, num_epochs: int,
+                     extras: Mapping[str, torch.Tensor] | None = None) -> Iterator[MiniBatch]:
         """num_epochs passes over the rollout, each in num_mini_batches random minibatches.
 
-        The permutation comes from torch's global RNG, which the runner seeds and checkpoints.
+        extras: (T * N, ...) tensors in flat_obs() order (say, something computed once from the
+        whole rollout), sliced with each minibatch. The permutation comes from torch's global
+        RNG, which the runner seeds and checkpoints.
         """
         total = self.num_steps * self.num_envs
         size = total // num_mini_batches
@@ -129,4 +138,5 @@ class RolloutStorage:
                 actions, log_p, values, returns, adv, mean, std = (f[idx] for f in fields)
                 yield MiniBatch({g: b[idx] for g, b in obs.items()}, actions, log_p, values,
                                 returns, adv, mean, std,
-                                {k: b[idx] for k, b in overrides.items()})
+                                {k: b[idx] for k, b in overrides.items()},
+                                {k: b[idx] for k, b in (extras or {}).items()})
