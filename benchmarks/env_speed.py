@@ -5,8 +5,9 @@
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
-random actions U(-1, 1), auto-resets), or ProcessVecEnv with the N envs split over 2 worker
-processes. `--actions zero` makes every robot stand, in the env and in the bare plants alike, so
+random actions U(-1, 1), auto-resets); "lockstep" = ProcessVecEnv with the N envs split over 2
+worker processes, one round trip per step; "chunks" = 2 processes with N/2 envs each that step
+on their own, as training's rollout workers do (measured after the interleaved runs). `--actions zero` makes every robot stand, in the env and in the bare plants alike, so
 that both simulate the same states (random actions topple the robots; the env resets them, the
 bare plant leaves them lying).
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
@@ -149,6 +150,38 @@ def _rss_child(conn, config: EnvConfig) -> None:
     conn.close()
 
 
+def _chunk_child(config: EnvConfig, env_ids, steps: int, warmup: int, repeats: int,
+                 amplitude: float, barrier, out) -> None:
+    env = LeepsEnv(config, env_ids=env_ids)
+    env.reset()
+    step = env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
+    timed(step, warmup)
+    walls = []
+    for _ in range(repeats):
+        barrier.wait()
+        walls.append(timed(step, steps))
+    out.put(walls)
+
+
+def chunked_two_process(ctx, config: EnvConfig, steps: int, warmup: int, repeats: int,
+                        amplitude: float) -> float:
+    """Median env-steps/s of config.num_envs envs split over 2 processes that step on their own
+    (as training's rollout workers do between weight updates: no per-step round trip); each
+    repeat starts both together and waits for the slower."""
+    half = config.num_envs // 2
+    cfg = dataclasses.replace(config, num_envs=half)
+    barrier, out = ctx.Barrier(2), ctx.Queue()
+    ps = [ctx.Process(target=_chunk_child, args=(cfg, np.arange(k * half, (k + 1) * half),
+                                                 steps, warmup, repeats, amplitude, barrier,
+                                                 out)) for k in range(2)]
+    for p in ps:
+        p.start()
+    walls = np.max([out.get() for _ in ps], axis=0)
+    for p in ps:
+        p.join()
+    return float(np.median(2 * half * steps / walls))
+
+
 def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
     """(RSS before [MB], MB per env) of building and resetting config.num_envs envs."""
     parent, child = ctx.Pipe()
@@ -208,19 +241,23 @@ def main():
         for vec in to_close:
             vec.close()
     med = {k: float(np.median(v)) for k, v in rates.items()}
+    for n in args.envs:
+        med[("chunks", n, 2)] = chunked_two_process(
+            ctx, dataclasses.replace(base, num_envs=n), args.steps, warmup, args.repeats, amp)
     bare_rate = med[("bare", 1, 1)]
     busy_one, busy_scaling = busy_loop_scaling(ctx, args.busy_seconds)
 
     print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s")
-    print(f"{'envs':>5} {'procs':>5} {'env-steps/s':>12} {'per proc':>9} {'x bare':>7} "
-          f"{'x bare*n':>9}  goal")
+    print(f"{'envs':>5} {'procs':>5} {'':>8} {'env-steps/s':>12} {'per proc':>9} "
+          f"{'x bare':>7} {'x bare*n':>9}  goal")
     for (name, n, procs), rate in med.items():
-        if name != "env":
+        if name == "bare" or name == "bareN":
             continue
         goal = ">= 0.85 (per core)" if procs == 1 else (
             f">= 1.8 (busy-loop ceiling here {busy_scaling:.2f})")
-        print(f"{n:5d} {procs:5d} {rate:12.0f} {rate / procs:9.0f} {rate / bare_rate:7.2f} "
-              f"{rate / med[('bareN', n, 1)]:9.2f}  {goal}")
+        how = {"env": "lockstep" if procs == 2 else "", "chunks": "chunks"}[name]
+        print(f"{n:5d} {procs:5d} {how:>8} {rate:12.0f} {rate / procs:9.0f} "
+              f"{rate / bare_rate:7.2f} {rate / med[('bareN', n, 1)]:9.2f}  {goal}")
     for n in args.envs:
         r = med[("bareN", n, 1)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "

@@ -1,7 +1,7 @@
 """Foot contact forces of a batch of A1s from the plant's generalized contact forces.
 
 Reading `ContactResults` costs a Python loop over every contact pair (~25 µs per env-step in
-`EnvInstance.read_contacts`). The plant's generalized contact forces port (18 numbers per robot,
+`EnvWorld.read_contacts`). The plant's generalized contact forces port (18 numbers per robot,
 sampled at the step like the contact results) carries the same information whenever only the feet
 touch: each leg's three joint torques are J_c^T f for the foot force f at the contact point c,
 so f = J_c^-T tau_leg, one 3x3 solve per leg, batched over envs in numpy.

@@ -20,9 +20,9 @@ from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig, 
                                     RandomizationConfig, TerminationConfig,
                                     default_reward_weights, env_grid)
 from leeps_drake.contacts import foot_forces_from_generalized, step_start_pose
-from leeps_drake.env_instance import EnvInstance
+from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
-from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, standing_positions
+from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import apex_scan, scan_points, terrain_scan
@@ -47,8 +47,16 @@ class LeepsEnv:
         self.env_ids = np.arange(n) if env_ids is None else np.asarray(env_ids)
         self.rng = np.random.default_rng([config.seed, int(self.env_ids[0])])
         depth = config.depth if config.depth_enabled else None
-        self.instances = [EnvInstance(config.scene, config.terrain_pool_size, depth)
-                          for _ in range(n)]
+        # Worlds of at most robots_per_world robots, as even as possible; env i is robot
+        # self._robot[i] of world self._world[i]; world w holds envs self._spans[w].
+        parts = np.array_split(np.arange(n), -(-n // config.robots_per_world))
+        self._spans = [slice(int(p[0]), int(p[-1]) + 1) for p in parts]
+        self._world = np.concatenate([np.full(len(p), w) for w, p in enumerate(parts)])
+        self._robot = np.concatenate([np.arange(len(p)) for p in parts])
+        self.worlds = [EnvWorld(config.scene, [config.terrain_pool_size] * len(p), depth)
+                       for p in parts]
+        self.instances: list[EnvRobot] = [self.worlds[w].robot(k)
+                                          for w, k in zip(self._world, self._robot)]
         self.curriculum = TerrainCurriculum(
             config.curriculum.kinds, config.curriculum.num_levels,
             config.curriculum.max_init_level,
@@ -79,7 +87,7 @@ class LeepsEnv:
         self._action_buf = np.zeros((n, L, 12))
         # Per-step state.
         self.t = np.zeros(n)
-        nq, nv = self.instances[0].plant.num_positions(), self.instances[0].plant.num_velocities()
+        nq, nv = NQ, NV
         self._qv = np.zeros((n, nq + nv))  # one row copy per env-step; q_full, v_full are views
         self.q_full, self.v_full = self._qv[:, :nq], self._qv[:, nq:]
         self._q_start = np.zeros((n, nq))  # q at the start of the step (contact kinematics)
@@ -98,9 +106,8 @@ class LeepsEnv:
         self.solver_failures = 0
         self.broken_episodes = 0  # cut by a solver failure or a non-finite state
         self.timing = {"physics": 0.0, "contacts": 0.0, "obs_rew": 0.0, "reset": 0.0}
-        inst = self.instances[0]
-        self._qi = inst.handles.q_indices(inst.plant)
-        self._vi = inst.handles.v_indices(inst.plant)
+        self._qi = np.arange(7, NQ)  # joints in the robot layout (env_instance.EnvWorld)
+        self._vi = np.arange(6, NV)
         self._pd = config.scene.pd
         self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
@@ -136,10 +143,10 @@ class LeepsEnv:
         t0 = time.perf_counter()
         self._q_start[:] = self.q_full
         qv, tau = self._qv, self._tau_contact
-        for i, inst in enumerate(self.instances):
-            failed[i] = not inst.step(applied[i], cfg.control_dt)
-            qv[i] = inst.positions_velocities()
-            tau[i] = inst.generalized_contact_forces()
+        for world, span in zip(self.worlds, self._spans):
+            failed[span] = not world.step(applied[span], cfg.control_dt)
+            world.read_state(qv[span])
+            world.generalized_contact_forces(tau[span])
         t1 = time.perf_counter()
         self._read_contacts()
         t2 = time.perf_counter()
@@ -282,12 +289,26 @@ class LeepsEnv:
             v[ended] = 0.0
         return info
 
-    def _grow_pool(self, i: int, num_boxes: int) -> EnvInstance:
-        """Rebuilds env i's Drake world with room for num_boxes terrain boxes (the reset that
-        calls this then sets the tile, dynamics and state, so nothing else carries over)."""
-        size = -(-num_boxes // POOL_GROWTH) * POOL_GROWTH
+    def _grow_pool(self, i: int, num_boxes: int) -> EnvRobot:
+        """Rebuilds env i's Drake world with room for num_boxes terrain boxes in env i's pool.
+        The world's other robots get their tiles, dynamics and states back; the reset that
+        calls this then sets env i's."""
+        w, span = self._world[i], self._spans[self._world[i]]
+        old = self.worlds[w]
+        sizes = [old.pool_size(k) for k in range(old.num_robots)]
+        sizes[self._robot[i]] = -(-num_boxes // POOL_GROWTH) * POOL_GROWTH
         depth = self.cfg.depth if self.cfg.depth_enabled else None
-        self.instances[i] = EnvInstance(self.cfg.scene, size, depth)
+        world = self.worlds[w] = EnvWorld(self.cfg.scene, sizes, depth)
+        for j in range(span.start, span.stop):
+            k = self._robot[j]
+            self.instances[j] = world.robot(k)
+            if j == i:
+                continue
+            if self.tiles[j] is not None:
+                world.set_tile(k, self.tiles[j])
+            world.set_dynamics(k, added_mass=self.added_mass[j],
+                               motor_strength=self.motor_strength[j], friction=self.friction[j])
+            world.set_state(k, self.q_full[j], self.v_full[j])
         return self.instances[i]
 
     def _place_maps(self, i: int, tile) -> None:
@@ -327,7 +348,7 @@ class LeepsEnv:
                 tile = make_tile(kind, difficulty, rng)
                 if tile.num_boxes > inst.pool_size:
                     inst = self._grow_pool(i, tile.num_boxes)
-                inst.set_tile(tile)
+                inst.world.set_tile(inst.k, tile)
                 self.tiles[i] = tile
                 self._tile_level[i] = level
                 self._episodes_on_tile[i] = 0
@@ -338,16 +359,16 @@ class LeepsEnv:
             self.motor_strength[i] = rng.uniform(*rc.motor_strength, size=12)
             self.friction[i] = rng.uniform(*rc.friction)
             self.latency[i] = rng.integers(rc.latency_steps[0], rc.latency_steps[1] + 1)
-            inst.set_dynamics(added_mass=self.added_mass[i], motor_strength=self.motor_strength[i],
-                              friction=self.friction[i])
+            inst.world.set_dynamics(inst.k, added_mass=self.added_mass[i],
+                                    motor_strength=self.motor_strength[i],
+                                    friction=self.friction[i])
             x, y, z, yaw = tile.start_xyz_yaw
             x += rng.uniform(-rc.xy_noise, rc.xy_noise)
             y += rng.uniform(-rc.xy_noise, rc.xy_noise)
             yaw += rng.uniform(-rc.yaw_noise, rc.yaw_noise)
             qj = DEFAULT_Q + rng.uniform(-rc.joint_noise, rc.joint_noise, size=12)
-            q = standing_positions(inst.plant, inst.handles, [x, y, z + cfg.scene.spawn_height],
-                                   yaw, qj)
-            inst.set_state(q, np.zeros(inst.plant.num_velocities()))
+            q = standing_q([x, y, z + cfg.scene.spawn_height], yaw, qj)
+            inst.set_state(q, np.zeros(NV))
             self.q_full[i] = q
             self.v_full[i] = 0.0
             self.goal[i] = tile.target

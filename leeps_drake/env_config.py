@@ -101,6 +101,10 @@ class EnvConfig:
     # it (rounded up to POOL_GROWTH): every pool box costs physics time, parked or not (16 envs:
     # 227-239 us per env-step with 160 boxes, 215 with 48, 206-208 with 8).
     terrain_pool_size: int = 16
+    # Envs per Drake world (one plant and Simulator stepping them together; env_instance.py).
+    # benchmarks/one_plant.py: 16 robots in one plant 1.12-1.57x the physics throughput of 16
+    # Simulators; a solver failure then resets the whole world.
+    robots_per_world: int = 16
     scan: ScanDotConfig = field(default_factory=ScanDotConfig)
     rewards: dict[str, float] = field(default_factory=default_reward_weights)
     reward_params: rew.RewardParams = field(default_factory=rew.RewardParams)
@@ -124,6 +128,8 @@ class EnvConfig:
         self.curriculum.validate()
         if self.task_start >= self.episode_length:
             raise ValueError("task_start must be < episode_length")
+        if self.robots_per_world < 1:
+            raise ValueError(f"robots_per_world must be >= 1, got {self.robots_per_world}")
         if round(self.control_dt / self.scene.physics.time_step, 6) % 1:
             raise ValueError("control_dt must be a multiple of scene.physics.time_step")
         if self.depth_enabled and round(1.0 / (self.depth.update_rate * self.control_dt), 6) % 1:

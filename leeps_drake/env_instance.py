@@ -1,12 +1,20 @@
-"""One training env's Drake world: plant + A1 + PdController + a reshapeable terrain box pool.
+"""The training envs' Drake worlds: K A1s, each with a PdController and its own reshapeable
+terrain box pool, in one plant, one diagram and one Simulator (`EnvWorld`); `EnvRobot` is one
+env's view of its robot.
 
-Drake Diagrams cannot be pickled, so each worker builds its own instances from a config. The
-diagram is built once and reused across episodes: a reset writes the state, and a new tile is
-poured into a fixed pool of terrain boxes with `SceneGraph.ChangeShape` on the context (as
-`Convex` hulls, because ChangeShape ignores a new pose for anchored geometry, but a hull's
-vertices can sit anywhere). Motor strength changes the plant's PD gains (no per-context gains in
-pydrake 1.51; one plant per env makes it per env); trunk mass is a context parameter; friction
-is set on the feet (the terrain keeps mu = 1 and Drake combines 2*a*b/(a+b)).
+Drake Diagrams cannot be pickled, so each worker builds its own worlds from a config. A world is
+built once and reused across episodes: a reset writes a robot's state, and a new tile is poured
+into that robot's pool of terrain boxes with `SceneGraph.ChangeShape` on the context (as `Convex`
+hulls, because ChangeShape ignores a new pose for anchored geometry, but a hull's vertices can
+sit anywhere). Robot k and its terrain sit ROBOT_SPACING * k along +y; every state and tile
+crosses that offset here, so callers see each robot in its own tile's frame. Motor strength
+changes the robot's actuator PD gains (per actuator, so per robot; pydrake 1.51 has no
+per-context gains); trunk mass is a context parameter; friction is set on the robot's feet (the
+terrain keeps mu = 1 and Drake combines 2*a*b/(a+b)).
+
+One AdvanceTo steps all K robots: measured in benchmarks/one_plant.py at 1.12-1.57x the physics
+throughput of K separate Simulators (16 robots), and one Python call instead of K. A solver
+failure fails the whole world.
 """
 from __future__ import annotations
 
@@ -18,11 +26,13 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer
 
 from leeps_drake.config import SceneConfig
-from leeps_drake.robot import BASE_BODY, CALF_NAMES, THIGH_NAMES, set_motor_strength
-from leeps_drake.scene import add_plant_and_robot
-from leeps_drake.systems.pd_controller import add_pd_controller
+from leeps_drake.robot import (BASE_BODY, CALF_NAMES, DEFAULT_Q, THIGH_NAMES, add_a1,
+                               set_motor_strength)
+from leeps_drake.scene import add_plant
+from leeps_drake.systems.pd_controller import PdController
 from leeps_drake.terrain.heightmap import FLOOR_SIZE, FLOOR_Z
 from leeps_drake.terrain.tile import Tile
 
@@ -33,8 +43,10 @@ _FACES = "".join(f"f {a} {b} {c}\n" for a, b, c in (
     (1, 2, 4), (1, 4, 3), (5, 7, 8), (5, 8, 6), (1, 5, 6), (1, 6, 2),
     (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)))
 
-# Contact slots returned by EnvInstance.read_contacts.
+# Contact slots returned by EnvWorld.read_contacts.
 FOOT_SLOTS = 4
+ROBOT_SPACING = 8.0  # [m] along +y between the robots (and tiles) of a world
+NQ, NV = 19, 18  # one robot's positions [quat wxyz, xyz, joints] and velocities [w, v, joints]
 
 
 def box_hull(center, size, rotation) -> Convex:
@@ -50,7 +62,7 @@ def _perception() -> PerceptionProperties:
     return props
 
 
-def _add_sensor_only(builder, scene_graph, plant, handles, depth_config):
+def _add_sensor_only(builder, scene_graph, plant, handles, depth_config, name="depth_camera"):
     from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
     from pydrake.systems.sensors import RgbdSensor
 
@@ -59,7 +71,7 @@ def _add_sensor_only(builder, scene_graph, plant, handles, depth_config):
         scene_graph.AddRenderer(depth_config.renderer_name,
                                 MakeRenderEngineVtk(RenderEngineVtkParams()))
     frame = handles.camera_frame
-    sensor = builder.AddNamedSystem("depth_camera", RgbdSensor(
+    sensor = builder.AddNamedSystem(name, RgbdSensor(
         plant.GetBodyFrameIdOrThrow(frame.body().index()), frame.GetFixedPoseInBodyFrame(),
         depth_render_camera(depth_config)))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
@@ -73,122 +85,173 @@ def combined_friction_to_foot(mu: float, terrain_mu: float = 1.0) -> float:
     return mu * terrain_mu / (2.0 * terrain_mu - mu)
 
 
-class EnvInstance:
-    """A reusable Drake world for one env. Not thread-safe; not picklable (build per worker)."""
+class EnvWorld:
+    """K A1s in one Drake world. Not thread-safe; not picklable (build per worker).
 
-    def __init__(self, config: SceneConfig, pool_size: int, depth=None):
-        """depth: a DepthCameraConfig to mount the D435i (RgbdSensor, RenderEngineVtk) and give
-        the terrain pool a perception role; None renders nothing."""
+    Per-robot arguments use the robot's own layout: q (19,) = [quat wxyz, base xyz, 12 joints in
+    policy order], v (18,) = [w_WB, v_WB (world frame), 12 joint rates], positions in its tile's
+    frame.
+    """
+
+    def __init__(self, config: SceneConfig, pool_sizes, depth=None):
+        """pool_sizes: terrain boxes per robot (one entry per robot). depth: a
+        DepthCameraConfig to mount a D435i (RgbdSensor, RenderEngineVtk) on every robot and give
+        the terrain pools a perception role; None renders nothing."""
         self.config = config
+        self.num_robots = K = len(pool_sizes)
         builder = DiagramBuilder()
-        plant, sg, handles = add_plant_and_robot(builder, config)
-        self.plant, self.scene_graph, self.handles = plant, sg, handles
+        plant, sg = add_plant(builder, config)
+        self.plant, self.scene_graph = plant, sg
+        self.handles = [add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name=f"a1_{k}")
+                        for k in range(K)]
+        self.offsets = np.array([[0.0, ROBOT_SPACING * k, 0.0] for k in range(K)])
         props = ProximityProperties()
         AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
         # A box floor, not a HalfSpace (see heightmap.FLOOR_SIZE).
         plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(
             [0.0, 0.0, FLOOR_Z - 0.5]), Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor", props)
-        self._pool = []
-        for k in range(pool_size):
-            self._pool.append(plant.RegisterCollisionGeometry(
-                plant.world_body(), RigidTransform(), self._parked(k), f"terrain_{k}", props))
-        # Perception twins of the pool (reshaped together) exist only when a camera renders.
-        self._visual_pool = []
+        self._pools = [[plant.RegisterCollisionGeometry(
+            plant.world_body(), RigidTransform(), self._parked(k, j), f"terrain_{k}_{j}", props)
+            for j in range(n)] for k, n in enumerate(pool_sizes)]
+        # Perception twins of the pools (reshaped together) exist only when cameras render.
+        self._visual_pools = [[] for _ in range(K)]
         if depth is not None:
             floor = GeometryInstance(RigidTransform([0.0, 0.0, FLOOR_Z - 0.5]),
                                      Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor_visual")
             floor.set_perception_properties(_perception())
             plant.RegisterVisualGeometry(plant.world_body(), floor)
-            for k in range(pool_size):
-                g = GeometryInstance(RigidTransform(), self._parked(k), f"terrain_visual_{k}")
-                g.set_perception_properties(_perception())
-                self._visual_pool.append(plant.RegisterVisualGeometry(plant.world_body(), g))
+            for k, n in enumerate(pool_sizes):
+                for j in range(n):
+                    g = GeometryInstance(RigidTransform(), self._parked(k, j),
+                                         f"terrain_visual_{k}_{j}")
+                    g.set_perception_properties(_perception())
+                    self._visual_pools[k].append(plant.RegisterVisualGeometry(
+                        plant.world_body(), g))
         plant.Finalize()
-        self.depth_sensor = None
+        self.depth_sensors = []
         if depth is not None:
-            # Only the C++ RgbdSensor joins the diagram; the env renders it on demand.
-            self.depth_sensor = _add_sensor_only(builder, sg, plant, handles, depth)
-        pd = add_pd_controller(builder, plant, handles, config.pd)
-        builder.ExportInput(pd.get_input_port(), "action")
+            # Only the C++ RgbdSensors join the diagram; the env renders them on demand.
+            self.depth_sensors = [_add_sensor_only(builder, sg, plant, h, depth,
+                                                   name=f"depth_camera_{k}")
+                                  for k, h in enumerate(self.handles)]
+        # One action input (K * 12, robot-major) split to a PdController per robot.
+        demux = builder.AddNamedSystem("actions", Demultiplexer([12] * K))
+        for k, h in enumerate(self.handles):
+            pd = builder.AddNamedSystem(f"pd_controller_{k}", PdController(
+                config=config.pd, default_q=h.default_q))
+            builder.Connect(demux.get_output_port(k), pd.get_input_port())
+            builder.Connect(pd.get_output_port(), plant.get_desired_state_input_port(h.model))
+        builder.ExportInput(demux.get_input_port(), "actions")
         self.diagram = builder.Build()
         self.simulator = Simulator(self.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = sg.GetMyMutableContextFromRoot(self.context)
-        self._action = self.diagram.get_input_port(0).FixValue(self.context, np.zeros(12))
-        self._pool_used = 0
+        self._action = self.diagram.get_input_port(0).FixValue(self.context, np.zeros(12 * K))
+        self._pool_used = [0] * K
         self._source = plant.get_source_id()
-        self._q_default = plant.GetDefaultPositions()
-        self._nominal_mass = handles.base_body.default_mass()
+        self._nominal_mass = [h.base_body.default_mass() for h in self.handles]
+        # Robot layout <-> plant: gather[k] indexes the plant's [q; v] for robot k's [q; v];
+        # inst_q[k] / inst_v[k] index robot k's layout within its model instance's q / v.
+        nq = plant.num_positions()
+        self._gather = np.zeros((K, NQ + NV), dtype=int)
+        self._inst_q = np.zeros((K, NQ), dtype=int)
+        self._inst_v = np.zeros((K, NV), dtype=int)
+        for k, h in enumerate(self.handles):
+            qs, vs = h.base_body.floating_positions_start(), \
+                h.base_body.floating_velocities_start_in_v()
+            q_idx = np.concatenate([np.arange(qs, qs + 7), h.q_indices(plant)])
+            v_idx = np.concatenate([np.arange(vs, vs + 6), h.v_indices(plant)])
+            self._gather[k] = np.concatenate([q_idx, nq + v_idx])
+            in_q = plant.GetPositionsFromArray(h.model, np.arange(nq, dtype=float)).astype(int)
+            in_v = plant.GetVelocitiesFromArray(
+                h.model, np.arange(plant.num_velocities(), dtype=float)).astype(int)
+            self._inst_q[k] = [int(np.flatnonzero(in_q == i)[0]) for i in q_idx]
+            self._inst_v[k] = [int(np.flatnonzero(in_v == i)[0]) for i in v_idx]
+        self._tau_ports = [plant.get_generalized_contact_forces_output_port(h.model)
+                           for h in self.handles]
         self._contact_port = plant.get_contact_results_output_port()
-        self._tau_contact_port = plant.get_generalized_contact_forces_output_port(handles.model)
-        # Body index -> contact slot: feet 0..3, trunk 4, thighs/calves 5.
-        self._slot = {b.index(): k for k, b in enumerate(handles.foot_bodies)}
-        self._slot[plant.GetBodyByName(BASE_BODY, handles.model).index()] = 4
-        for n in THIGH_NAMES + CALF_NAMES:
-            self._slot[plant.GetBodyByName(n, handles.model).index()] = 5
-        self._foot_geoms = [g for b in handles.foot_bodies
-                            for g in plant.GetCollisionGeometriesForBody(b)]
-        self._foot_props = [sg.model_inspector().GetProximityProperties(g)
-                            for g in self._foot_geoms]
-        self._depth_context = (self.depth_sensor.GetMyContextFromRoot(self.context)
-                               if self.depth_sensor is not None else None)
+        # Body index -> (robot, contact slot): feet 0..3, trunk 4, thighs/calves 5.
+        self._slot = {}
+        for k, h in enumerate(self.handles):
+            for j, b in enumerate(h.foot_bodies):
+                self._slot[b.index()] = (k, j)
+            self._slot[plant.GetBodyByName(BASE_BODY, h.model).index()] = (k, 4)
+            for n in THIGH_NAMES + CALF_NAMES:
+                self._slot[plant.GetBodyByName(n, h.model).index()] = (k, 5)
+        self._foot_geoms = [[g for b in h.foot_bodies for g in plant.GetCollisionGeometriesForBody(b)]
+                            for h in self.handles]
+        inspector = sg.model_inspector()
+        self._foot_props = [[inspector.GetProximityProperties(g) for g in gs]
+                            for gs in self._foot_geoms]
+        self._depth_contexts = [d.GetMyContextFromRoot(self.context) for d in self.depth_sensors]
         self._time_step = plant.time_step()
         self._physics_steps = 0
+        self._q_inst = np.zeros(NQ)
+        self._v_inst = np.zeros(NV)
         self.simulator.Initialize()
 
-    def render_depth(self) -> np.ndarray:
-        """Raw depth (H, W) [m] of the D435i at the current state (renders now)."""
-        return np.array(self.depth_sensor.depth_image_32F_output_port().Eval(
-            self._depth_context).data[:, :, 0])
+    def robot(self, k: int) -> "EnvRobot":
+        return EnvRobot(self, k)
 
-    @staticmethod
-    def _parked(k: int) -> Convex:
-        return box_hull(np.array([0.1 * (k % 32), 0.1 * (k // 32), PARK_Z]), np.full(3, 0.01),
-                        np.eye(3))
+    def pool_size(self, k: int) -> int:
+        """How many terrain boxes robot k's pool holds."""
+        return len(self._pools[k])
 
-    @property
-    def pool_size(self) -> int:
-        """How many terrain boxes this world holds."""
-        return len(self._pool)
+    def render_depth(self, k: int) -> np.ndarray:
+        """Raw depth (H, W) [m] of robot k's D435i at the current state (renders now)."""
+        return np.array(self.depth_sensors[k].depth_image_32F_output_port().Eval(
+            self._depth_contexts[k]).data[:, :, 0])
+
+    def _parked(self, k: int, j: int) -> Convex:
+        return box_hull(np.array([0.1 * (j % 32), 0.1 * (j // 32), PARK_Z]) + self.offsets[k],
+                        np.full(3, 0.01), np.eye(3))
 
     # --- per-episode configuration -------------------------------------------------------
-    def set_tile(self, tile: Tile) -> None:
-        """Pours the tile's boxes into the pool; parks the rest (only boxes that change)."""
-        n = tile.num_boxes
-        if n > len(self._pool):
-            raise ValueError(f"tile '{tile.kind}' has {n} boxes; the env pool holds "
-                             f"{len(self._pool)} (raise env.terrain_pool_size)")
-        for k in range(max(n, self._pool_used)):
-            shape = (box_hull(tile.box_centers[k], tile.box_sizes[k], tile.box_rotations[k])
-                     if k < n else self._parked(k))
-            self.scene_graph.ChangeShape(self.sg_context, self._source, self._pool[k], shape)
-            if self._visual_pool:
+    def set_tile(self, k: int, tile: Tile) -> None:
+        """Pours the tile's boxes into robot k's pool; parks the rest (only boxes that change)."""
+        n, pool = tile.num_boxes, self._pools[k]
+        if n > len(pool):
+            raise ValueError(f"tile '{tile.kind}' has {n} boxes; the robot's pool holds "
+                             f"{len(pool)} (raise env.terrain_pool_size)")
+        for j in range(max(n, self._pool_used[k])):
+            shape = (box_hull(tile.box_centers[j] + self.offsets[k], tile.box_sizes[j],
+                              tile.box_rotations[j]) if j < n else self._parked(k, j))
+            self.scene_graph.ChangeShape(self.sg_context, self._source, pool[j], shape)
+            if self._visual_pools[k]:
                 self.scene_graph.ChangeShape(self.sg_context, self._source,
-                                             self._visual_pool[k], shape)
-        self._pool_used = n
+                                             self._visual_pools[k][j], shape)
+        self._pool_used[k] = n
 
-    def set_dynamics(self, *, added_mass: float, motor_strength: np.ndarray,
+    def set_dynamics(self, k: int, *, added_mass: float, motor_strength: np.ndarray,
                      friction: float) -> None:
-        self.handles.base_body.SetMass(self.plant_context, self._nominal_mass + added_mass)
-        set_motor_strength(self.handles, motor_strength)
+        h = self.handles[k]
+        h.base_body.SetMass(self.plant_context, self._nominal_mass[k] + added_mass)
+        set_motor_strength(h, motor_strength)
         mu = combined_friction_to_foot(friction)
-        for g, base_props in zip(self._foot_geoms, self._foot_props):
+        for g, base_props in zip(self._foot_geoms[k], self._foot_props[k]):
             props = ProximityProperties(base_props)
             props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
             self.scene_graph.AssignRole(self.sg_context, self._source, g, props,
                                         RoleAssign.kReplace)
 
-    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        self.plant.SetPositions(self.plant_context, q)
-        self.plant.SetVelocities(self.plant_context, v)
+    def set_state(self, k: int, q: np.ndarray, v: np.ndarray) -> None:
+        """Robot k's state, in its layout and its tile's frame."""
+        qi, vi = self._q_inst, self._v_inst
+        qi[self._inst_q[k]] = q
+        vi[self._inst_v[k]] = v
+        qi[self._inst_q[k][4:7]] += self.offsets[k]
+        model = self.handles[k].model
+        self.plant.SetPositions(self.plant_context, model, qi)
+        self.plant.SetVelocities(self.plant_context, model, vi)
 
     # --- stepping --------------------------------------------------------------------------
-    def step(self, action: np.ndarray, duration: float) -> bool:
-        """Holds `action` (12, policy order) for `duration` seconds. False if the solver failed."""
+    def step(self, actions: np.ndarray, duration: float) -> bool:
+        """Holds `actions` (K, 12, policy order) for `duration` seconds. False if the solver
+        failed (for every robot of the world)."""
         # A fresh GetMutableData() per write: a stored reference would not invalidate the
         # plant's caches (drake_bench.md addendum).
-        self._action.GetMutableData().set_value(action)
+        self._action.GetMutableData().set_value(np.ravel(actions))
         # Targets on the integer grid of physics steps: t + duration accumulated in floats
         # lands a hair off the plant's step times and then runs 0 or 2 steps (8 in 20 000).
         self._physics_steps += int(round(duration / self._time_step))
@@ -198,30 +261,69 @@ class EnvInstance:
             return False
         return True
 
-    def positions_velocities(self) -> np.ndarray:
-        return self.plant.GetPositionsAndVelocities(self.plant_context)
+    def read_state(self, out: np.ndarray) -> None:
+        """Fills out (K, 37): every robot's [q; v] in its layout and its tile's frame."""
+        np.take(self.plant.GetPositionsAndVelocities(self.plant_context), self._gather, out=out)
+        out[:, 4:7] -= self.offsets
 
-    def generalized_contact_forces(self) -> np.ndarray:
-        """(18,) the robot's generalized contact forces of the last step (sampled port; see
-        contacts.py): [moment (3), force (3) on the base, world frame; joint torques]."""
-        return self._tau_contact_port.Eval(self.plant_context)
+    def generalized_contact_forces(self, out: np.ndarray) -> None:
+        """Fills out (K, 18) with each robot's generalized contact forces of the last step
+        (sampled port; see contacts.py) in its v layout: [moment (3), force (3) on the base,
+        world frame; joint torques, policy order]."""
+        for k, port in enumerate(self._tau_ports):
+            out[k] = port.Eval(self.plant_context)[self._inst_v[k]]
 
-    def read_contacts(self, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
-        """Fills foot_force (4, 3) [N] (force on each foot, world frame) and body_contact (2,):
-        [trunk touches something, a thigh or calf touches something], from ContactResults (every
-        touching pair counts). LeepsEnv reads this only for envs whose generalized contact
-        forces the feet alone do not explain (contacts.py)."""
+    def read_contacts(self, k: int, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
+        """Fills foot_force (4, 3) [N] (force on each of robot k's feet, world frame) and
+        body_contact (2,): [its trunk touches something, a thigh or calf touches something],
+        from ContactResults (every touching pair counts). LeepsEnv reads this only for envs
+        whose generalized contact forces the feet alone do not explain (contacts.py)."""
         foot_force[:] = 0.0
         body_contact[:] = False
         results = self._contact_port.Eval(self.plant_context)
-        slot = self._slot
-        for k in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(k)
-            a, b = slot.get(info.bodyA_index(), -1), slot.get(info.bodyB_index(), -1)
-            if b >= 0 and b < FOOT_SLOTS:
+        slot, none = self._slot, (-1, -1)
+        for c in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(c)
+            (ka, a), (kb, b) = slot.get(info.bodyA_index(), none), slot.get(info.bodyB_index(),
+                                                                              none)
+            if kb == k and b < FOOT_SLOTS:
                 foot_force[b] += info.contact_force()
-            elif a >= 0 and a < FOOT_SLOTS:
+            elif ka == k and a < FOOT_SLOTS:
                 foot_force[a] -= info.contact_force()
-            for s in (a, b):
-                if s >= FOOT_SLOTS:
+            for kk, s in ((ka, a), (kb, b)):
+                if kk == k and s >= FOOT_SLOTS:
                     body_contact[s - FOOT_SLOTS] = True
+
+
+class EnvRobot:
+    """One env's robot in an EnvWorld (what tests and tools reach through LeepsEnv.instances)."""
+
+    def __init__(self, world: EnvWorld, k: int):
+        self.world, self.k = world, k
+        self.plant, self.handles = world.plant, world.handles[k]
+
+    @property
+    def pool_size(self) -> int:
+        return self.world.pool_size(self.k)
+
+    def standing_state(self, xyz, yaw: float = 0.0, q_joints=None) -> np.ndarray:
+        """q (19,) in the robot layout: base at xyz (tile frame) with `yaw`, joints q_joints."""
+        return standing_q(xyz, yaw, q_joints)
+
+    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        self.world.set_state(self.k, q, v)
+
+    def read_contacts(self, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
+        self.world.read_contacts(self.k, foot_force, body_contact)
+
+    def render_depth(self) -> np.ndarray:
+        return self.world.render_depth(self.k)
+
+
+def standing_q(xyz, yaw: float = 0.0, q_joints=None) -> np.ndarray:
+    """q (19,) in the robot layout: [quat wxyz of `yaw`, xyz, joints (default pose)]."""
+    q = np.empty(NQ)
+    q[0:4] = [np.cos(0.5 * yaw), 0.0, 0.0, np.sin(0.5 * yaw)]
+    q[4:7] = xyz
+    q[7:] = DEFAULT_Q if q_joints is None else q_joints
+    return q

@@ -54,14 +54,19 @@ def make_scene_tile(config: SceneConfig) -> Tile:
     return make_tile(t.kind, t.difficulty, np.random.default_rng(t.seed))
 
 
-def add_plant_and_robot(builder, config: SceneConfig):
-    """The plant, scene graph and A1 with built-in PD gains (not finalized)."""
-    plant, scene_graph = AddMultibodyPlant(
+def add_plant(builder, config: SceneConfig):
+    """The discrete SAP plant and its scene graph for config.physics (not finalized)."""
+    return AddMultibodyPlant(
         MultibodyPlantConfig(time_step=config.physics.time_step,
                              discrete_contact_approximation=(
                                  config.physics.discrete_contact_approximation),
                              sap_near_rigid_threshold=config.physics.sap_near_rigid_threshold),
         builder)
+
+
+def add_plant_and_robot(builder, config: SceneConfig):
+    """The plant, scene graph and A1 with built-in PD gains (not finalized)."""
+    plant, scene_graph = add_plant(builder, config)
     handles = add_a1(plant, kp=config.pd.kp, kd=config.pd.kd)
     return plant, scene_graph, handles
 

@@ -117,17 +117,22 @@ def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
     np.testing.assert_allclose(env.foot_force[0], exact_f)
 
 
+def proprio_rollout(config: EnvConfig, steps: int, amplitude: float, seed: int):
+    """(steps, N, 46) proprioception under uniform random actions, and the env."""
+    env = LeepsEnv(config)
+    env.reset()
+    rng = np.random.default_rng(seed)
+    frames = []
+    for _ in range(steps):
+        obs, _, _, _ = env.step(rng.uniform(-amplitude, amplitude, (config.num_envs, 12)))
+        frames.append(obs["proprio"].copy())
+    return np.array(frames), env
+
+
 def test_terrain_pools_grow_to_fit_and_do_not_change_the_rollout():
     def run(pool):
-        env = LeepsEnv(EnvConfig(num_envs=3, seed=3, terrain_pool_size=pool, curriculum=(
-            CurriculumConfig(kinds=["rough", "stairs", "flat"], max_init_level=9))))
-        env.reset()
-        rng = np.random.default_rng(0)
-        frames = []
-        for _ in range(30):
-            obs, _, _, _ = env.step(rng.uniform(-1, 1, (3, 12)))
-            frames.append(obs["proprio"].copy())
-        return np.array(frames), env
+        return proprio_rollout(EnvConfig(num_envs=3, seed=3, terrain_pool_size=pool, curriculum=(
+            CurriculumConfig(kinds=["rough", "stairs", "flat"], max_init_level=9))), 30, 1.0, 0)
 
     small, env = run(1)
     assert all(i.pool_size >= t.num_boxes and i.pool_size % 16 == 0
@@ -135,3 +140,16 @@ def test_terrain_pools_grow_to_fit_and_do_not_change_the_rollout():
     assert env.instances[2].pool_size == 1  # flat needs one box
     big, _ = run(64)
     np.testing.assert_array_equal(small, big)
+
+
+def test_robots_sharing_a_world_move_as_in_worlds_of_their_own():
+    def run(robots_per_world):
+        return proprio_rollout(EnvConfig(
+            num_envs=4, seed=5, terrain_pool_size=8, robots_per_world=robots_per_world,
+            curriculum=CurriculumConfig(kinds=["rough", "stairs"], max_init_level=9)), 40, 0.6, 1)
+
+    alone, env1 = run(1)
+    shared, env4 = run(4)
+    assert len(env1.worlds) == 4 and len(env4.worlds) == 1
+    # Same physics up to the solver's tolerance (one SAP problem for all four vs four).
+    np.testing.assert_allclose(shared, alone, atol=1e-5)

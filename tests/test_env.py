@@ -7,7 +7,8 @@ from leeps_drake.config import load_config
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
 from leeps_drake.observations import (FACTOR, FACTOR_LAYOUT, PRIV, PRIV_LAYOUT, PROPRIO,
                                       PROPRIO_LAYOUT, layout_size)
-from leeps_drake.robot import DEFAULT_Q, standing_positions
+from leeps_drake.env_instance import NV
+from leeps_drake.robot import DEFAULT_Q
 from leeps_drake.vec_env import ProcessVecEnv
 
 DT = 0.02
@@ -23,10 +24,10 @@ def place_base(env: LeepsEnv, i: int, xy, *, z: float = 0.28, yaw: float = 0.0,
                quat_wxyz=None, v_base=(0.0,) * 6) -> None:
     """Puts env i's base at (xy, z) with joints at the default pose; v_base = [w_WB, v_WB]."""
     inst = env.instances[i]
-    q = standing_positions(inst.plant, inst.handles, [xy[0], xy[1], z], yaw)
+    q = inst.standing_state([xy[0], xy[1], z], yaw)
     if quat_wxyz is not None:
         q[0:4] = quat_wxyz
-    v = np.zeros(inst.plant.num_velocities())
+    v = np.zeros(NV)
     v[0:6] = v_base
     inst.set_state(q, v)
     env.q_full[i], env.v_full[i] = q, v
@@ -82,8 +83,7 @@ def test_observation_shapes_and_documented_layouts():
     assert (env.obs_sizes["scan"], env.obs_sizes["apex"]) == (208, 27)
 
     # The first observation of an upright robot spawned at rest above flat ground (top z = 0).
-    inst = env.instances[0]
-    p, qi = env.q_full[:, 4:7], inst.handles.q_indices(inst.plant)
+    p, qi = env.q_full[:, 4:7], np.arange(7, 19)  # the robot layout's joints
     pr, pv, fa = obs["proprio"], obs["priv"], obs["factors"]
     np.testing.assert_allclose(pr[:, PROPRIO["gravity_b"]], [[0, 0, -1]] * n, atol=1e-6)
     np.testing.assert_allclose(pr[:, PROPRIO["dof_pos"]], env.q_full[:, qi] - DEFAULT_Q,

@@ -11,7 +11,6 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from leeps_drake import gym_env  # noqa: E402
 from leeps_drake.env import CurriculumConfig, EnvConfig  # noqa: E402
 from leeps_drake.gym_env import LeepsGymEnv  # noqa: E402
-from leeps_drake.robot import standing_positions  # noqa: E402
 
 DEFAULT_GROUPS = ("proprio", "priv", "scan", "apex", "factors")
 
@@ -90,9 +89,9 @@ def test_fall_is_terminated_not_truncated():
     env.reset(seed=0)
     inner = env.env
     inst = inner.instances[0]
-    q = standing_positions(inst.plant, inst.handles, [0.0, 0.0, 0.3])
+    q = inst.standing_state([0.0, 0.0, 0.3])
     q[0:4] = [0.0, 1.0, 0.0, 0.0]  # upside down
-    inst.set_state(q, np.zeros(inst.plant.num_velocities()))
+    inst.set_state(q, np.zeros(18))
     inner.q_full[0] = q
     _, reward, terminated, truncated, info = env.step(np.zeros(12))
     assert terminated and not truncated
