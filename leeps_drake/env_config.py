@@ -41,7 +41,10 @@ class RandomizationConfig:
 class TerminationConfig:
     max_roll: float = 1.0  # [rad]
     max_pitch: float = 1.5  # [rad] (EP); climbing a 0.7 m barrier pitches the base ~1.1 rad
-    min_base_height: float = 0.12  # [m] base above the ground under it
+    # [m] base above the ground under it. Under the lowest tunnel roof (0.16 m) the trunk
+    # (0.057 m half height) must keep its centre below 0.103 m; at 0.12 the top tunnel levels
+    # could not be passed at all.
+    min_base_height: float = 0.08
     lateral_margin: float = 1.5  # [m] farther than this off the start-target line is off course
 
 
