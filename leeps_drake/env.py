@@ -193,8 +193,12 @@ class LeepsEnv:
                 residual = np.full(self.num_envs, np.nan)
             self.body_contact[:] = False
             exact = np.flatnonzero(~(residual <= self.cfg.contact_tolerance))
-        for i in exact:
-            self.instances[i].read_contacts(self.foot_force[i], self.body_contact[i])
+        exact = np.asarray(exact, dtype=int)
+        for w in np.unique(self._world[exact]):  # one pass over each world's contacts
+            ids = exact[self._world[exact] == w]
+            ff, bc = self.foot_force[ids], self.body_contact[ids]
+            self.worlds[w].read_contacts_of(self._robot[ids], ff, bc)
+            self.foot_force[ids], self.body_contact[ids] = ff, bc
         self.exact_contact_reads += len(exact)
 
     def _base(self, reuse: bool = False):

@@ -104,10 +104,11 @@ class EnvConfig:
     # it (rounded up to POOL_GROWTH): every pool box costs physics time, parked or not (16 envs:
     # 227-239 us per env-step with 160 boxes, 215 with 48, 206-208 with 8).
     terrain_pool_size: int = 16
-    # Envs per Drake world (one plant and Simulator stepping them together; env_instance.py).
-    # benchmarks/one_plant.py: 16 robots in one plant 1.12-1.57x the physics throughput of 16
-    # Simulators; a solver failure then resets the whole world.
-    robots_per_world: int = 16
+    # Envs per Drake world (one plant and Simulator stepping them together; env_instance.py;
+    # a solver failure resets the whole world). 20 envs driven by the teacher (iteration
+    # 13640, all ten kinds): 1816-1839 env-steps/s with 10 per world, 1536-1552 with 1 and
+    # 1461-1547 with 20 (a new tile costs ~1.2 ms more per robot in its world).
+    robots_per_world: int = 10
     scan: ScanDotConfig = field(default_factory=ScanDotConfig)
     rewards: dict[str, float] = field(default_factory=default_reward_weights)
     reward_params: rew.RewardParams = field(default_factory=rew.RewardParams)

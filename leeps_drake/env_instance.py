@@ -278,6 +278,12 @@ class EnvWorld:
         body_contact (2,): [its trunk touches something, a thigh or calf touches something],
         from ContactResults (every touching pair counts). LeepsEnv reads this only for envs
         whose generalized contact forces the feet alone do not explain (contacts.py)."""
+        self.read_contacts_of([k], foot_force[None], body_contact[None])
+
+    def read_contacts_of(self, robots, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
+        """read_contacts for several robots in one pass over the world's contacts: row r of
+        foot_force (R, 4, 3) and body_contact (R, 2) belongs to robots[r]."""
+        row = {int(k): r for r, k in enumerate(robots)}
         foot_force[:] = 0.0
         body_contact[:] = False
         results = self._contact_port.Eval(self.plant_context)
@@ -286,13 +292,16 @@ class EnvWorld:
             info = results.point_pair_contact_info(c)
             (ka, a), (kb, b) = slot.get(info.bodyA_index(), none), slot.get(info.bodyB_index(),
                                                                               none)
-            if kb == k and b < FOOT_SLOTS:
-                foot_force[b] += info.contact_force()
-            elif ka == k and a < FOOT_SLOTS:
-                foot_force[a] -= info.contact_force()
-            for kk, s in ((ka, a), (kb, b)):
-                if kk == k and s >= FOOT_SLOTS:
-                    body_contact[s - FOOT_SLOTS] = True
+            ra, rb = row.get(ka), row.get(kb)
+            if ra is None and rb is None:
+                continue
+            if rb is not None and b < FOOT_SLOTS:
+                foot_force[rb, b] += info.contact_force()
+            elif ra is not None and a < FOOT_SLOTS:
+                foot_force[ra, a] -= info.contact_force()
+            for r, s in ((ra, a), (rb, b)):
+                if r is not None and s >= FOOT_SLOTS:
+                    body_contact[r, s - FOOT_SLOTS] = True
 
 
 class EnvRobot:
