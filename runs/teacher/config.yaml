@@ -23,6 +23,7 @@ env:
   success_radius: 0.5
   history_length: 10
   terrain_pool_size: 16
+  robots_per_world: 16
   scan:
     terrain_grids:
     - x_min: -0.3
@@ -83,7 +84,7 @@ env:
   termination:
     max_roll: 1.0
     max_pitch: 1.5
-    min_base_height: 0.12
+    min_base_height: 0.08
     lateral_margin: 1.5
   curriculum:
     kinds: [flat, rough, slope, stairs, rock_jumbles, stepping_stones, tunnel, barrier,
