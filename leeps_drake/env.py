@@ -1,4 +1,5 @@
-"""The batched LEEPS training environment: N A1s, one reused Drake Simulator each.
+"""The batched LEEPS training environment: N A1s in reused Drake worlds of up to
+`robots_per_world` robots each (env_instance.EnvWorld: one plant and Simulator per world).
 
 `LeepsEnv(config).reset()` -> obs dict; `.step(actions (N, 12))` -> (obs, rewards, dones,
 infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Observation groups
@@ -103,7 +104,8 @@ class LeepsEnv:
         self.air_time = np.zeros((n, 4))
         self.episode_sums: dict[str, np.ndarray] = {k: np.zeros(n) for k in config.rewards}
         self._per_term: dict[str, np.ndarray] = {}
-        self.solver_failures = 0
+        self.solver_failures = 0  # env-steps cut by a solver failure (every env of its world)
+        self.world_failures = 0  # solver failures (one per failed world step)
         self.broken_episodes = 0  # cut by a solver failure or a non-finite state
         self.timing = {"physics": 0.0, "contacts": 0.0, "obs_rew": 0.0, "reset": 0.0}
         self._qi = np.arange(7, NQ)  # joints in the robot layout (env_instance.EnvWorld)
@@ -144,7 +146,9 @@ class LeepsEnv:
         self._q_start[:] = self.q_full
         qv, tau = self._qv, self._tau_contact
         for world, span in zip(self.worlds, self._spans):
-            failed[span] = not world.step(applied[span], cfg.control_dt)
+            if not world.step(applied[span], cfg.control_dt):
+                failed[span] = True
+                self.world_failures += 1
             world.read_state(qv[span])
             world.generalized_contact_forces(tau[span])
         t1 = time.perf_counter()
@@ -295,8 +299,8 @@ class LeepsEnv:
 
     def _grow_pool(self, i: int, num_boxes: int) -> EnvRobot:
         """Rebuilds env i's Drake world with room for num_boxes terrain boxes in env i's pool.
-        The world's other robots get their tiles, dynamics and states back; the reset that
-        calls this then sets env i's."""
+        Every robot of the world gets its tile (if its pool holds it), dynamics and state back;
+        the reset that calls this then gives env i its new tile, dynamics and state."""
         w, span = self._world[i], self._spans[self._world[i]]
         old = self.worlds[w]
         sizes = [old.pool_size(k) for k in range(old.num_robots)]
@@ -306,9 +310,7 @@ class LeepsEnv:
         for j in range(span.start, span.stop):
             k = self._robot[j]
             self.instances[j] = world.robot(k)
-            if j == i:
-                continue
-            if self.tiles[j] is not None:
+            if self.tiles[j] is not None and self.tiles[j].num_boxes <= sizes[k]:
                 world.set_tile(k, self.tiles[j])
             world.set_dynamics(k, added_mass=self.added_mass[j],
                                motor_strength=self.motor_strength[j], friction=self.friction[j])

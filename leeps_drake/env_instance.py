@@ -107,17 +107,19 @@ class EnvWorld:
         self.offsets = np.array([[0.0, ROBOT_SPACING * k, 0.0] for k in range(K)])
         props = ProximityProperties()
         AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
-        # A box floor, not a HalfSpace (see heightmap.FLOOR_SIZE).
-        plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(
-            [0.0, 0.0, FLOOR_Z - 0.5]), Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor", props)
+        # A box floor, not a HalfSpace (see heightmap.FLOOR_SIZE), under every robot's tile.
+        span = ROBOT_SPACING * (K - 1)
+        floor_pose = RigidTransform([0.0, 0.5 * span, FLOOR_Z - 0.5])
+        floor_box = Box(FLOOR_SIZE, FLOOR_SIZE + span, 1.0)
+        plant.RegisterCollisionGeometry(plant.world_body(), floor_pose, floor_box, "floor",
+                                        props)
         self._pools = [[plant.RegisterCollisionGeometry(
             plant.world_body(), RigidTransform(), self._parked(k, j), f"terrain_{k}_{j}", props)
             for j in range(n)] for k, n in enumerate(pool_sizes)]
         # Perception twins of the pools (reshaped together) exist only when cameras render.
         self._visual_pools = [[] for _ in range(K)]
         if depth is not None:
-            floor = GeometryInstance(RigidTransform([0.0, 0.0, FLOOR_Z - 0.5]),
-                                     Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor_visual")
+            floor = GeometryInstance(floor_pose, floor_box, "floor_visual")
             floor.set_perception_properties(_perception())
             plant.RegisterVisualGeometry(plant.world_body(), floor)
             for k, n in enumerate(pool_sizes):
@@ -258,6 +260,9 @@ class EnvWorld:
         try:
             self.simulator.AdvanceTo(self._physics_steps * self._time_step)
         except RuntimeError:
+            # Back on the grid where the failed step left the clock, so that the next call
+            # runs one period, not this one's too.
+            self._physics_steps = int(round(self.context.get_time() / self._time_step))
             return False
         return True
 

@@ -104,8 +104,9 @@ def set_motor_strength(handles: A1Handles, strength: np.ndarray) -> None:
     """Scales each actuator's PD gains by `strength` (12,), policy order.
 
     pydrake 1.51 binds no per-Context gains, so this changes the plant's model and acts on every
-    context of that plant at once; leeps_drake gives each env its own plant, which makes it a
-    per-env, per-episode randomization (drake_bench.md, addendum).
+    context of that plant at once; the gains belong to this robot's actuators, so with one
+    context per plant (leeps_drake's training worlds) it is a per-robot, per-episode
+    randomization (drake_bench.md, addendum).
     """
     for a, s in zip(handles.actuators, np.broadcast_to(strength, (12,))):
         a.set_controller_gains(PdControllerGains(p=handles.kp * s, d=handles.kd * s))

@@ -153,3 +153,16 @@ def test_robots_sharing_a_world_move_as_in_worlds_of_their_own():
     assert len(env1.worlds) == 4 and len(env4.worlds) == 1
     # Same physics up to the solver's tolerance (one SAP problem for all four vs four).
     np.testing.assert_allclose(shared, alone, atol=1e-5)
+
+
+def test_the_floor_lies_under_every_robot_of_a_big_world():
+    from leeps_drake.config import SceneConfig
+    from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
+    world = EnvWorld(SceneConfig(), [1] * 15)  # robot 14 sits 112 m out along +y
+    for k in range(15):  # no tiles: every robot stands in the pit, on the floor at z = -1
+        world.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.32]), np.zeros(NV))
+    for _ in range(25):
+        world.step(np.zeros((15, 12)), 0.02)
+    state = np.zeros((15, NQ + NV))
+    world.read_state(state)
+    assert np.all(np.abs(state[:, 6] - (-1.0 + 0.28)) < 0.05)  # standing height on the floor
