@@ -1,7 +1,7 @@
 """Policy steps/s of the training env against the bare plant; 2-process scaling; RSS per env.
 
     python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
-        [--actions zero]
+        [--actions zero] [--robots-per-world N]
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
@@ -200,6 +200,8 @@ def main():
     ap.add_argument("--kind", default="flat", help="terrain kind of every env and the bare plant")
     ap.add_argument("--envs", type=int, nargs="+", default=[16, 64])
     ap.add_argument("--busy-seconds", type=float, default=1.5)
+    ap.add_argument("--robots-per-world", type=int, default=None,
+                    help="envs per Drake world (default: EnvConfig's)")
     ap.add_argument("--actions", choices=["random", "zero"], default="random",
                     help="random: U(-1, 1) (robots fall; the env resets them, the bare plant "
                     "does not); zero: every robot stands, so env and bare plant simulate the "
@@ -210,10 +212,13 @@ def main():
     warmup = max(args.steps // 4, 2)
     ctx = mp.get_context("spawn")
     base = EnvConfig(curriculum=CurriculumConfig(kinds=[args.kind]))
+    if args.robots_per_world is not None:
+        base = dataclasses.replace(base, robots_per_world=args.robots_per_world)
     amp = 1.0 if args.actions == "random" else 0.0
     print(f"terrain {args.kind}; physics time_step {base.scene.physics.time_step} s, policy "
           f"step {base.control_dt} s; {args.steps} steps per chunk after {warmup} warm-up, "
-          f"median of {args.repeats}; {args.actions} actions")
+          f"median of {args.repeats}; {args.actions} actions; up to {base.robots_per_world} "
+          f"envs per Drake world")
 
     bare = BarePlant(base, args.kind, amplitude=amp)
     runs = {("bare", 1, 1): bare.step}
