@@ -53,6 +53,9 @@ class PPOConfig:
     entropy_coef: float = 0.01
     learning_rate: float = 1e-3  # initial Adam lr (EP: 2e-4)
     schedule: str = "adaptive"  # "adaptive" (KL rule below) or "fixed"
+    # With "fixed": [[iteration, rate], ...], the rate from each listed iteration on
+    # (learning_rate before the first); empty: learning_rate throughout.
+    learning_rate_steps: list[list[float]] = field(default_factory=list)
     desired_kl: float = 0.01  # KL > 2x target: lr / 1.5; KL < target / 2: lr * 1.5
     min_learning_rate: float = 1e-5
     max_learning_rate: float = 1e-2
@@ -113,6 +116,13 @@ class PPO:
             raise ValueError("use_estimated_priv needs an estimator and policy.priv_group")
         if cfg.schedule not in ("adaptive", "fixed"):
             raise ValueError(f"unknown schedule {cfg.schedule!r}; known: ['adaptive', 'fixed']")
+        steps = [tuple(e) for e in cfg.learning_rate_steps]
+        if (any(len(e) != 2 or e[0] < 0 or not e[1] > 0 for e in steps)
+                or [e[0] for e in steps] != sorted(e[0] for e in steps)):
+            raise ValueError(f"ppo.learning_rate_steps must be [iteration >= 0, rate > 0] pairs "
+                             f"in increasing iteration order; got {cfg.learning_rate_steps}")
+        if steps and cfg.schedule != "fixed":
+            raise ValueError("ppo.learning_rate_steps needs schedule: fixed")
         self.learning_rate = cfg.learning_rate
         self.optimizer = torch.optim.Adam(actor_critic.parameters(), lr=cfg.learning_rate)
         self.estimator_optimizer = (torch.optim.Adam(estimator.parameters(),
@@ -145,9 +155,21 @@ class PPO:
         actions, log_prob, mean, std = self.actor_critic.act(obs, **overrides)
         return actions, log_prob, mean, std, self.actor_critic.value(obs), overrides
 
+    def fixed_rate(self, iteration: int) -> float:
+        """The fixed schedule's rate at `iteration` (learning_rate_steps, else learning_rate)."""
+        rate = self.cfg.learning_rate
+        for start, step_rate in self.cfg.learning_rate_steps:
+            if iteration >= start:
+                rate = float(step_rate)
+        return rate
+
     def update(self, storage: RolloutStorage, iteration: int) -> dict[str, float]:
         """PPO epochs (+ ROA term, estimator steps); then phi's update when it is due."""
         cfg = self.cfg
+        if cfg.schedule == "fixed":
+            self.learning_rate = self.fixed_rate(iteration)
+            for group in self.optimizer.param_groups:
+                group["lr"] = self.learning_rate
         advantages = storage.advantages
         if cfg.normalize_advantages:
             storage.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)

@@ -61,3 +61,22 @@ def test_resume_learning_rate(schedule, expected):
     resumed.load_state_dict(saved)
     assert resumed.learning_rate == pytest.approx(expected)
     assert resumed.optimizer.param_groups[0]["lr"] == pytest.approx(expected)
+
+
+def test_fixed_learning_rate_steps():
+    import dataclasses
+
+    from leeps_drake.policies.actor_critic import PolicyConfig, TeacherActorCritic
+    from training.ppo import PPO, PPOConfig
+    sizes = {"proprio": 4, "priv": 2, "scan": 3, "apex": 2, "factors": 2}
+    ac = TeacherActorCritic(sizes, 2, PolicyConfig())
+    roa = dataclasses.replace(PPOConfig().roa, enabled=False)
+    ppo = PPO(ac, PPOConfig(schedule="fixed", learning_rate=3e-4, roa=roa,
+                            learning_rate_steps=[[100, 2e-4], [500, 1e-4]]))
+    assert [ppo.fixed_rate(i) for i in (0, 99, 100, 499, 500, 10**6)] == [
+        3e-4, 3e-4, 2e-4, 2e-4, 1e-4, 1e-4]
+    for bad in ([[500, 1e-4], [100, 2e-4]], [[10, 0.0]], [[-1, 1e-4]]):
+        with pytest.raises(ValueError, match="learning_rate_steps"):
+            PPO(ac, PPOConfig(schedule="fixed", roa=roa, learning_rate_steps=bad))
+    with pytest.raises(ValueError, match="needs schedule: fixed"):
+        PPO(ac, PPOConfig(schedule="adaptive", roa=roa, learning_rate_steps=[[1, 1e-4]]))

@@ -47,9 +47,11 @@ teacher:
     # floor within one iteration (KL 0.015-0.02 at 3e-4 here).
     schedule: fixed
     # 3e-4 until 3.2M samples (KL 0.018 per iteration by then), then 2e-4; 1e-4 from iteration
-    # ~12520 (17M samples): as the action std fell from 0.96 to 0.51 the KL per iteration at
-    # 2e-4 rose from 0.019 to 0.032, and stairs and every parkour level had plateaued.
-    learning_rate: 0.0001
+    # 12532 (17M samples): as the action std fell from 0.96 to 0.51 the KL per iteration at
+    # 2e-4 rose from 0.019 to 0.032, and stairs and every parkour level had plateaued. The run
+    # changed these by hand at those iterations; the steps below replay it from scratch.
+    learning_rate: 0.0003
+    learning_rate_steps: [[3420, 0.0002], [12532, 0.0001]]
     num_mini_batches: 2      # 480-sample minibatches: the update took 0.25 s of 0.72 s with 4
     # 0.01 grew the action std from 1.0 to 1.13 in 490 iterations; at 0.005 it still grew to
     # 1.31 by 3.2M samples while success fell back from 7% to 1%: no entropy bonus (EP skills).
