@@ -67,8 +67,8 @@ def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
     paused = it_s > 20.0 * np.median(it_s)
     excess = np.cumsum(np.where(paused, it_s - np.median(it_s), 0.0))
     cols["wall_time"] = cols["wall_time"] - excess
-    cols["collection_time"] = np.where(paused, np.median(cols["collection_time"]),
-                                       cols["collection_time"])
+    for k in ("collection_time", "update_time"):  # the pause may fall in either phase
+        cols[k] = np.where(paused, np.median(cols[k]), cols[k])
     wall, samples = cols["wall_time"], cols["samples"]
     w0, s0 = wall[0] - cols["collection_time"][0] - cols["update_time"][0], samples[0] - (
         samples[1] - samples[0] if len(samples) > 1 else 0)
