@@ -23,7 +23,7 @@ env:
   success_radius: 0.5
   history_length: 10
   terrain_pool_size: 16
-  robots_per_world: 16
+  robots_per_world: 10
   scan:
     terrain_grids:
     - x_min: -0.3

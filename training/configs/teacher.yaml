@@ -24,10 +24,12 @@ env:
     # obstacle begins); with the boxes fused, the parkour kinds rejoin.
     kinds: [flat, rough, slope, stairs, rock_jumbles, stepping_stones, tunnel, barrier, gap,
             log_bridge]
-    # From iteration ~11650 (15.4M samples): a bigger share for stairs, the walking kind still
-    # short of its goal (0.12 success at d = 0.5; rough 0.88, slope 0.81, flat 0.94). Per worker
-    # of 20 envs: flat, rough, slope 1 each, stairs 5, every parkour kind 2 (as before).
-    kind_weights: {flat: 0.5, rough: 0.75, slope: 0.75, stairs: 2.5}
+    # Iterations 11993-16120: {flat: 0.5, rough: 0.75, slope: 0.75, stairs: 2.5} (per worker of
+    # 20 envs: flat, rough, slope 1 each, stairs 5, every parkour kind 2), for stairs (0.12
+    # success at d = 0.5 then). By 16120 stairs was at 0.25 but rough had fallen from 0.88 to
+    # 0.62 and slope from 0.81 to 0.69 (training/evaluate.py, 16 episodes each). From 16120:
+    # flat 1, rough 2, slope 2, stairs 3, every other kind 2 per worker.
+    kind_weights: {flat: 0.5, stairs: 2.0}
     num_levels: 10
     max_init_level: 0
 teacher:
