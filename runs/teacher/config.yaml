@@ -94,9 +94,7 @@ env:
     tile_refresh_episodes: 4
     kind_weights:
       flat: 0.5
-      rough: 0.75
-      slope: 0.75
-      stairs: 2.5
+      stairs: 2.0
     eval_difficulty: -1.0
   depth_enabled: false
   depth:
@@ -180,8 +178,11 @@ teacher:
     value_loss_coef: 1.0
     use_clipped_value_loss: true
     entropy_coef: 0.0
-    learning_rate: 0.0001
+    learning_rate: 0.0003
     schedule: fixed
+    learning_rate_steps:
+    - [3420.0, 0.0002]
+    - [12532.0, 0.0001]
     desired_kl: 0.01
     min_learning_rate: 1.0e-05
     max_learning_rate: 0.01
