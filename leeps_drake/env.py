@@ -88,11 +88,10 @@ class LeepsEnv:
         self._action_buf = np.zeros((n, L, 12))
         # Per-step state.
         self.t = np.zeros(n)
-        nq, nv = NQ, NV
-        self._qv = np.zeros((n, nq + nv))  # one row copy per env-step; q_full, v_full are views
-        self.q_full, self.v_full = self._qv[:, :nq], self._qv[:, nq:]
-        self._q_start = np.zeros((n, nq))  # q at the start of the step (contact kinematics)
-        self._tau_contact = np.zeros((n, nv))
+        self._qv = np.zeros((n, NQ + NV))  # one row copy per env-step; q_full, v_full are views
+        self.q_full, self.v_full = self._qv[:, :NQ], self._qv[:, NQ:]
+        self._q_start = np.zeros((n, NQ))  # q at the start of the step (contact kinematics)
+        self._tau_contact = np.zeros((n, NV))
         self.exact_contact_reads = 0  # env-steps whose contacts came from ContactResults
         self.goal = np.zeros((n, 3))
         self.start_xy = np.zeros((n, 2))
