@@ -6,7 +6,8 @@
 Every episode runs the deterministic policy (the Gaussian mean) in the training env with its
 domain randomization, on a fresh tile at the given difficulty, one episode per env; success =
 the base ends within the env's success_radius (0.5 m) of the target. Prints a markdown table
-and writes JSON.
+(with the median final distance to the target and why episodes ended: time-out or a
+termination cause) and writes JSON.
 """
 import argparse
 import dataclasses
@@ -28,12 +29,12 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     more episodes than the ones that run the full 8 s)."""
     import torch
 
-    from leeps_drake.env import LeepsEnv
+    from leeps_drake.env import END_REASONS, LeepsEnv
     env_cfg = checkpoint.env_config
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
     teacher = checkpoint.teacher
-    successes, traversed = [], []
+    successes, traversed, distance, reasons = [], [], [], []
     round_ = 0
     while len(successes) < episodes:
         n = min(num_envs, episodes - len(successes))
@@ -49,10 +50,14 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             first = done & ~finished
             successes += env.last_success[first].tolist()
             traversed += env.last_traversed[first].tolist()
+            distance += env.last_distance[first].tolist()
+            reasons += [END_REASONS[r] for r in env.last_end_reason[first]]
             finished |= done
         round_ += 1
     return {"kind": kind, "difficulty": difficulty, "episodes": len(successes),
-            "success": float(np.mean(successes)), "traversed": float(np.mean(traversed))}
+            "success": float(np.mean(successes)), "traversed": float(np.mean(traversed)),
+            "median_distance": float(np.median(distance)),
+            "ended": {r: reasons.count(r) / len(reasons) for r in END_REASONS if r in reasons}}
 
 
 def main(argv=None):
@@ -76,7 +81,8 @@ def main(argv=None):
     kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
     diffs = [float(d) for d in args.difficulties.split(",")]
     rows = []
-    print("| kind | difficulty | episodes | success | traversed |\n|---|---|---|---|---|")
+    print("| kind | difficulty | episodes | success | traversed | median distance (m) | ended |\n"
+          "|---|---|---|---|---|---|---|")
     for kind in kinds:
         for d in diffs:
             t0 = time.perf_counter()
@@ -84,7 +90,8 @@ def main(argv=None):
             r["wall_s"] = time.perf_counter() - t0
             rows.append(r)
             print(f"| {kind} | {d:.2f} | {r['episodes']} | {r['success']:.2f} | "
-                  f"{r['traversed']:.2f} |", flush=True)
+                  f"{r['traversed']:.2f} | {r['median_distance']:.2f} | "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in r["ended"].items()) + " |", flush=True)
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained, "results": rows},
                                        indent=1))

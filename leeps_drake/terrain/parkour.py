@@ -2,7 +2,8 @@
 
 Each ``<kind>_obstacle(difficulty, rng, width)`` is pure: the critical dimension comes from
 ``ranges.RANGES[kind].at(difficulty)``, the random parts from ``rng`` only. Gap, log bridge and
-stepping stones lie over a pit: where no box covers it, the floor at FLOOR_Z is the pit bottom.
+stepping stones lie over a pit: where no box covers it, the floor at FLOOR_Z is the pit bottom;
+under gap and stepping stones a pit-floor box raises that bottom to ``-PIT_DEPTH.at(d)``.
 """
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from leeps_drake.terrain.layout import Obstacle, column, obstacle, slab
-from leeps_drake.terrain.ranges import RANGES, STONE_SPACING
+from leeps_drake.terrain.heightmap import FLOOR_Z
+from leeps_drake.terrain.ranges import PIT_DEPTH, RANGES, STONE_SPACING
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,15 @@ class LogShape:
     length: tuple = (2.0, 3.5)  # [m] log length along x, uniform
 
 
+def pit_floor(length: float, width: float, difficulty: float) -> list:
+    """The pit's bottom across the course over x in [0, length], PIT_DEPTH.at(d) below the
+    ground; none where that reaches the floor."""
+    depth = PIT_DEPTH.at(difficulty)
+    if -depth <= FLOOR_Z + 1e-9:
+        return []
+    return [column(0.0, length, -0.5 * width, 0.5 * width, top=-depth)]
+
+
 def stepping_stones_obstacle(difficulty: float, rng: np.random.Generator, width: float,
                              shape: StonesShape = StonesShape()) -> Obstacle:
     """Square stone columns on a grid over the pit, a row on the centre line.
@@ -50,13 +61,15 @@ def stepping_stones_obstacle(difficulty: float, rng: np.random.Generator, width:
     nx = max(1, round(shape.length / pitch))
     m = int(np.floor((0.5 * width - 0.5 * a) / pitch))
     tops = rng.uniform(-1.0, 1.0, size=(nx, 2 * m + 1)) * shape.height_jitter * difficulty
-    boxes = []
+    length = nx * pitch + gap
+    boxes = pit_floor(length, width, difficulty)
+    bottom = max(-PIT_DEPTH.at(difficulty), FLOOR_Z)  # the stones stand on the pit's bottom
     for i in range(nx):
         x0 = gap + i * pitch
         for j in range(-m, m + 1):
             y = j * pitch
-            boxes.append(column(x0, x0 + a, y - 0.5 * a, y + 0.5 * a, tops[i, j + m]))
-    return obstacle(boxes, nx * pitch + gap, r.name, a)
+            boxes.append(column(x0, x0 + a, y - 0.5 * a, y + 0.5 * a, tops[i, j + m], bottom))
+    return obstacle(boxes, length, r.name, a)
 
 
 def tunnel_obstacle(difficulty: float, rng: np.random.Generator, width: float,
@@ -79,10 +92,10 @@ def barrier_obstacle(difficulty: float, rng: np.random.Generator, width: float,
 
 
 def gap_obstacle(difficulty: float, rng: np.random.Generator, width: float) -> Obstacle:
-    """A gap across the course: no box, the pit floor at FLOOR_Z."""
+    """A gap across the course: the pit, its bottom PIT_DEPTH.at(d) down."""
     r = RANGES["gap"]
     w = r.at(difficulty)
-    return obstacle([], w, r.name, w)
+    return obstacle(pit_floor(w, width, difficulty), w, r.name, w)
 
 
 def log_bridge_obstacle(difficulty: float, rng: np.random.Generator, width: float,

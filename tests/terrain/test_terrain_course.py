@@ -16,8 +16,8 @@ def centre_line(tile):
     return tile.grid.xs, tile.height[:, j]
 
 
-def floor_runs(h):
-    padded = np.concatenate([[0], (h == FLOOR_Z).astype(int), [0]])
+def pit_runs(h):
+    padded = np.concatenate([[0], (h < -0.1).astype(int), [0]])  # below ground: a pit
     edges = np.flatnonzero(np.diff(padded))
     return (edges[1::2] - edges[::2]) * RES
 
@@ -36,7 +36,7 @@ def test_course_shows_each_obstacle_on_a_longer_grid(d):
     xs, h = centre_line(tile)
     on = (xs > 0.0) & (xs < tile.target[0])
     assert h[on].max() == pytest.approx(RANGES["barrier"].at(d), abs=0.01)
-    runs = floor_runs(h[on])
+    runs = pit_runs(h[on])
     gap, spacing = RANGES["gap"].at(d), STONE_SPACING.at(d)
     assert np.any(np.abs(runs - gap) <= RES + 1e-9)  # the gap
     assert np.sum(np.abs(runs - spacing) <= RES + 1e-9) >= 4  # between stepping stones

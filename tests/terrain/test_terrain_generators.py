@@ -5,7 +5,7 @@ import pytest
 from leeps_drake.terrain.generators import GENERATORS, RANGES, make_tile
 from leeps_drake.terrain.heightmap import FLOOR_Z, sample_nearest
 from leeps_drake.terrain.layout import LAYOUT
-from leeps_drake.terrain.ranges import STONE_SPACING
+from leeps_drake.terrain.ranges import PIT_DEPTH, STONE_SPACING
 
 KINDS = [k for k in GENERATORS if k != "course"]
 LEVELS = (0.0, 0.5, 1.0)
@@ -99,13 +99,24 @@ def test_barrier_height_on_the_centre_line(d):
 
 
 @pytest.mark.parametrize("d", LEVELS)
-def test_gap_is_a_floor_run_of_the_gap_width(d):
+def test_gap_is_a_pit_of_the_gap_width_and_the_pit_depth(d):
     tile = tile_of("gap", d)
     xs, h, _ = centre_line(tile)
     inside = (xs > 0.0) & (xs < tile.target[0])
-    pit = runs(inside & (h == FLOOR_Z))
+    pit = runs(inside & (h < -0.1))
     assert len(pit) == 1
     assert pit[0] * RES == pytest.approx(tile.critical_dimension, abs=RES + 1e-9)
+    np.testing.assert_allclose(h[inside & (h < -0.1)], -PIT_DEPTH.at(d), atol=1e-9)
+
+
+def test_pits_deepen_with_difficulty_to_the_floor():
+    assert PIT_DEPTH.at(0.0) == 0.2 and -PIT_DEPTH.at(1.0) == FLOOR_Z
+    for kind in ("gap", "stepping_stones"):
+        for d in (0.0, 0.5, 1.0):
+            t = tile_of(kind, d)
+            course = np.ix_((t.grid.xs > 0.0) & (t.grid.xs < t.target[0]),
+                            np.abs(t.grid.ys) < 0.5 * LAYOUT.width - RES)
+            assert t.height[course].min() == pytest.approx(-PIT_DEPTH.at(d)), (kind, d)
 
 
 @pytest.mark.parametrize("d", LEVELS)
@@ -178,12 +189,12 @@ def test_stepping_stones_size_and_spacing_on_the_centre_row(d):
     xs, h, _ = centre_line(tile)
     exit_x = tile.target[0] - LAYOUT.target_past_exit
     field = (xs > LAYOUT.run_up + 0.5 * RES) & (xs < exit_x - 0.5 * RES)
-    stones = runs(field & (h > FLOOR_Z + 0.5))
-    pits = runs(field & (h == FLOOR_Z))
+    stones = runs(field & (h > -0.1))
+    pits = runs(field & (h < -0.1))
     assert len(stones) >= 4
     np.testing.assert_allclose(stones * RES, tile.critical_dimension, atol=RES + 1e-9)
     np.testing.assert_allclose(pits * RES, STONE_SPACING.at(d), atol=RES + 1e-9)
-    assert np.all(np.abs(h[field & (h > FLOOR_Z + 0.5)]) <= 0.05 * d + 1e-9)  # top jitter
+    assert np.all(np.abs(h[field & (h > -0.1)]) <= 0.05 * d + 1e-9)  # top jitter
 
 
 @pytest.mark.parametrize("kind", list(GENERATORS))

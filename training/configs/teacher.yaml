@@ -15,7 +15,15 @@ env:
     feet_contact_forces: -0.005
     # At 1.2M samples the robots still crept (exploration +0.95 per episode against -5.7 of
     # shaping and normalization terms); triple the pull toward the goal.
-    exploration: 3.0
+    # From iteration 18100 4.5 with the speed cap at 1.5 m/s (same pay per m/s below 1 m/s):
+    # courses are 6-6.6 m and the task reward starts at 6 s, so the robot must average ~1 m/s,
+    # but the term stopped paying at 1.0 m/s. At iteration 18100 (16 episodes at d = 0.5) most
+    # slope and stairs failures were time-outs short of the target (slope: success 0.50, 88%
+    # time-outs, median end 0.44 m away; stairs: median 1.18 m); on slope d = 0.5 the robots
+    # averaged ~0.8 m/s and slowed on the ramp.
+    exploration: 4.5
+  reward_params:
+    exploration_speed_cap: 1.5   # [m/s]
   curriculum:
     # Blocks of envs per kind (4 each); every env starts at level 0 (difficulty 0). Until
     # 5.4M samples only the walking kinds trained: with all ten from the start (first 1.7M
