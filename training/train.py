@@ -10,7 +10,9 @@ embeds the resolved config, so `simulate --policy RUN_DIR/last.pt` needs no othe
 import os
 
 # Idle OpenMP threads sleep instead of spinning: with spinning, a learner thread descheduled by
-# another process on these 2 cores turned 0.2 s PPO updates into 3-10 s ones.
+# another process on these 2 cores turned 0.2 s PPO updates into 3-10 s ones. Sleeping threads
+# cost a wake-up per op instead (2 threads: 0.33 s per update against 0.27 s on 1), so the
+# teacher config runs the learner on 1 thread (runner.torch_threads).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import argparse  # noqa: E402

@@ -43,7 +43,12 @@ env:
 teacher:
   runner:
     save_every: 20
-    torch_threads: 2         # workers and learner take turns, so the learner uses both cores
+    # 1 from iteration 18700. The PPO update on 1 thread: 0.24-0.27 s per iteration, with or
+    # without a busy process beside it. On 2 threads with OMP_WAIT_POLICY=PASSIVE (train.py):
+    # 0.33 s alone, 0.40 s beside a busy process, 0.37-0.43 s in the run (a sleeping thread
+    # is woken for every op); with spinning threads 0.17 s alone but 4.8 s beside a busy
+    # process. /tmp/runcopy A/B from iteration 18580: 1800-1900 -> 2100-2400 samples/s.
+    torch_threads: 1
   policy:
     # Half of EP's widths: on one CPU core the PPO update of [512, 256, 128] networks cost as
     # much wall time per sample as the simulation (0.4-0.6 s per 960-sample iteration).
