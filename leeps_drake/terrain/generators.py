@@ -2,15 +2,15 @@
 
 Each tile is a start platform (the robot at the origin, facing +x, 1.5 m of flat ground ahead),
 one obstacle, and a landing platform holding the target 1.5 m past the obstacle (layout.py), on
-a 2.4 m wide course with the pit floor at FLOOR_Z around it (gap and stepping-stone pits
-are shallower at low d: ranges.PIT_DEPTH). The critical dimension of each type
+a 2.4 m wide course with the pit floor at FLOOR_Z around it (the gap's pit is shallower at low
+d: ranges.PIT_DEPTH). The critical dimension of each type
 and its range over difficulty d are in the one table of ``ranges.py`` (RANGES, re-exported here).
 Random parts (block levels, rock poses, stone heights, tunnel/log length, barrier depth) come
 from ``rng`` only: the same seed gives the same tile.
 
 Box counts (every env keeps a pool of boxes sized for the largest): flat 3, rough <= 83 (~55-62),
-slope 6, stairs 10, rock_jumbles 43, stepping_stones 18-38, tunnel 4, barrier 3, gap 2-3,
-log_bridge 3, course (Fig. 6) 26-49. Generation with rasterization takes ~2-15 ms per tile.
+slope 6, stairs 10, rock_jumbles 43, stepping_stones 17-37, tunnel 4, barrier 3, gap 2-3,
+log_bridge 3, course (Fig. 6) 25-48. Generation with rasterization takes ~2-15 ms per tile.
 """
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 Each ``<kind>_obstacle(difficulty, rng, width)`` is pure: the critical dimension comes from
 ``ranges.RANGES[kind].at(difficulty)``, the random parts from ``rng`` only. Gap, log bridge and
 stepping stones lie over a pit: where no box covers it, the floor at FLOOR_Z is the pit bottom;
-under gap and stepping stones a pit-floor box raises that bottom to ``-PIT_DEPTH.at(d)``.
+under the gap a pit-floor box raises that bottom to ``-PIT_DEPTH.at(d)``.
 """
 from __future__ import annotations
 
@@ -61,15 +61,13 @@ def stepping_stones_obstacle(difficulty: float, rng: np.random.Generator, width:
     nx = max(1, round(shape.length / pitch))
     m = int(np.floor((0.5 * width - 0.5 * a) / pitch))
     tops = rng.uniform(-1.0, 1.0, size=(nx, 2 * m + 1)) * shape.height_jitter * difficulty
-    length = nx * pitch + gap
-    boxes = pit_floor(length, width, difficulty)
-    bottom = max(-PIT_DEPTH.at(difficulty), FLOOR_Z)  # the stones stand on the pit's bottom
+    boxes = []
     for i in range(nx):
         x0 = gap + i * pitch
         for j in range(-m, m + 1):
             y = j * pitch
-            boxes.append(column(x0, x0 + a, y - 0.5 * a, y + 0.5 * a, tops[i, j + m], bottom))
-    return obstacle(boxes, length, r.name, a)
+            boxes.append(column(x0, x0 + a, y - 0.5 * a, y + 0.5 * a, tops[i, j + m]))
+    return obstacle(boxes, nx * pitch + gap, r.name, a)
 
 
 def tunnel_obstacle(difficulty: float, rng: np.random.Generator, width: float,

@@ -20,8 +20,8 @@ gap                gap width [m]           0.10    1.10    1.00        EP 0.1+0.
 log_bridge         log width [m]           0.90    0.18    0.20        no anchor; 0.6 at d=0 failed
 =================  ======================  ======  ======  ==========  ==========================
 
-Gap and stepping stones lie over a pit whose depth also follows d (``PIT_DEPTH``: 0.2 m at d = 0,
-1.0 m at d = 1); the log bridge's pit is always the floor, 1 m down.
+The gap lies over a pit whose depth also follows d (``PIT_DEPTH``: 0.2 m at d = 0, 1.0 m at
+d = 1); the pits of the stepping stones and the log bridge are always the floor, 1 m down.
 
 Tunnel clearance is the ceiling's underside above the ground: the A1 trunk is 0.114 m tall and
 stands at ~0.3 m, a crawling A1 needs ~0.15 m. A combined course (``course.py``) uses one d for all
@@ -60,11 +60,13 @@ RANGES: dict[str, Range] = {
     "log_bridge": Range("log width [m]", 0.90, 0.18),
 }
 STONE_SPACING = Range("stone spacing [m]", 0.05, 0.25)  # the stepping stones' second dimension
-# How far the pit under a gap or the stepping stones drops below the ground (EP: U(0.2, 1.0) m;
-# RPL leap 0.4-0.8 m). At full depth the pit bottom is the tile's floor (heightmap.FLOOR_Z). A
-# 1 m pit at every level trapped the feet at level 0: a foot that slipped into the 10 cm gap or
-# a 5 cm slot between stones dropped too deep to be lifted out (iteration 18100, 16 episodes: gap
-# d = 0.2 ended 62% by trunk contact, stepping stones 38%; the gap level had stayed near 1).
+# How far the pit under a gap drops below the ground (EP: U(0.2, 1.0) m; RPL leap 0.4-0.8 m). At
+# full depth the pit bottom is the tile's floor (heightmap.FLOOR_Z). With a 1 m pit at every
+# level the gap level stayed near 1: a foot that slipped into the 10 cm gap could not be lifted
+# out (iteration 18100, 16 episodes at d = 0.2: 62% ended by trunk contact). From iteration 18267
+# to 18800 the mean gap level rose from 0.42 to 0.80. The stepping stones keep the 1 m pit: over
+# a 0.2 m one their 5 cm slots became traps (success at d = 0 fell from ~0.5 to 0, the robots
+# wedged with a leg in a slot, base 0.16-0.2 m up).
 PIT_DEPTH = Range("pit depth [m]", 0.2, 1.0)
 
 

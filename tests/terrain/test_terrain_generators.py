@@ -111,12 +111,11 @@ def test_gap_is_a_pit_of_the_gap_width_and_the_pit_depth(d):
 
 def test_pits_deepen_with_difficulty_to_the_floor():
     assert PIT_DEPTH.at(0.0) == 0.2 and -PIT_DEPTH.at(1.0) == FLOOR_Z
-    for kind in ("gap", "stepping_stones"):
-        for d in (0.0, 0.5, 1.0):
-            t = tile_of(kind, d)
-            course = np.ix_((t.grid.xs > 0.0) & (t.grid.xs < t.target[0]),
-                            np.abs(t.grid.ys) < 0.5 * LAYOUT.width - RES)
-            assert t.height[course].min() == pytest.approx(-PIT_DEPTH.at(d)), (kind, d)
+    for d in (0.0, 0.5, 1.0):
+        t = tile_of("gap", d)
+        course = np.ix_((t.grid.xs > 0.0) & (t.grid.xs < t.target[0]),
+                        np.abs(t.grid.ys) < 0.5 * LAYOUT.width - RES)
+        assert t.height[course].min() == pytest.approx(-PIT_DEPTH.at(d)), d
 
 
 @pytest.mark.parametrize("d", LEVELS)
