@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from leeps_drake.config import load_config
-from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
+from leeps_drake.env import END_REASONS, CurriculumConfig, EnvConfig, LeepsEnv
 from leeps_drake.observations import (FACTOR, FACTOR_LAYOUT, PRIV, PRIV_LAYOUT, PROPRIO,
                                       PROPRIO_LAYOUT, layout_size)
 from leeps_drake.env_instance import NV
@@ -139,13 +139,16 @@ def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     for _ in range(5):
         env.step(np.zeros((2, 12)))
     env.curriculum.levels[0] = 2
-    place_base(env, 0, env.q_full[0, 4:6], z=0.3, quat_wxyz=[0.0, 1.0, 0.0, 0.0])  # roll = pi
+    start_xy = env.q_full[0, 4:6].copy()
+    place_base(env, 0, start_xy, z=0.3, quat_wxyz=[0.0, 1.0, 0.0, 0.0])  # roll = pi
     _, r, done, infos = env.step(np.zeros((2, 12)))
     assert done[0] and not infos["time_outs"][0]
     assert not done[1]
     assert infos["episode"]["rew_termination"] == -10.0  # once, not * dt
     assert r[0] < -9.9
     assert env.curriculum.levels[0] == 1  # a failure demotes
+    assert END_REASONS[env.last_end_reason[0]] == "tilt"
+    assert env.last_distance[0] == pytest.approx(np.linalg.norm(env.goal[0, :2] - start_xy))
 
 
 def test_walking_toward_goal_earns_more_exploration_than_standing_or_walking_away():

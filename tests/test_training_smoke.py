@@ -68,6 +68,8 @@ def test_evaluate_reports_a_success_rate(smoke_run):
     r = evaluate_mod.evaluate(load_policy_checkpoint(smoke_run / "last.pt"), "flat", 0.0,
                               episodes=2, num_envs=2)
     assert r["episodes"] >= 2 and 0.0 <= r["success"] <= 1.0
+    assert r["median_distance"] >= 0.0
+    assert sum(r["ended"].values()) == pytest.approx(1.0)  # every episode ended for one reason
 
 
 def test_evaluate_json_names_the_checkpoint_iteration(smoke_run, tmp_path):
