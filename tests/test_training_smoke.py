@@ -72,6 +72,15 @@ def test_evaluate_reports_a_success_rate(smoke_run):
     assert sum(r["ended"].values()) == pytest.approx(1.0)  # every episode ended for one reason
 
 
+def test_stochastic_evaluation_samples_other_actions(smoke_run):
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ckpt = load_policy_checkpoint(smoke_run / "last.pt")
+    a, b, c = (evaluate_mod.evaluate(ckpt, "rough", 0.5, episodes=2, num_envs=2, stochastic=s)
+               for s in (False, True, False))
+    assert a == c  # the mean policy is deterministic
+    assert b["median_distance"] != a["median_distance"]
+
+
 def test_evaluate_json_names_the_checkpoint_iteration(smoke_run, tmp_path):
     import json
     import torch

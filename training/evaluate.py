@@ -3,8 +3,8 @@
     python training/evaluate.py --policy runs/teacher/last.pt [--kinds flat,stairs]
         [--difficulties 0,0.5,1] [--episodes 16] [--out runs/teacher/eval.json]
 
-Every episode runs the deterministic policy (the Gaussian mean) in the training env with its
-domain randomization, on a fresh tile at the given difficulty, one episode per env; success =
+Every episode runs the deterministic policy (the Gaussian mean; --stochastic samples from the
+Gaussian, as in training) in the training env with its domain randomization, on a fresh tile at the given difficulty, one episode per env; success =
 the base ends within the env's success_radius (0.5 m) of the target. Prints a markdown table
 (with the median final distance to the target and why episodes ended: time-out or a
 termination cause) and writes JSON.
@@ -24,9 +24,10 @@ if str(REPO) not in sys.path:
 
 
 def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
-             seed: int = 123) -> dict:
+             seed: int = 123, stochastic: bool = False) -> dict:
     """The first episode of every env counts (envs that fail early would otherwise finish
-    more episodes than the ones that run the full 8 s)."""
+    more episodes than the ones that run the full 8 s). stochastic: sample the actions from the
+    policy's Gaussian, as in training, instead of taking its mean."""
     import torch
 
     from leeps_drake.env import END_REASONS, LeepsEnv
@@ -34,6 +35,8 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
     teacher = checkpoint.teacher
+    std = teacher.actor_critic.log_std.detach().exp()
+    noise = torch.Generator().manual_seed(seed)
     successes, traversed, distance, reasons = [], [], [], []
     round_ = 0
     while len(successes) < episodes:
@@ -45,8 +48,10 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         while not finished.all():
             with torch.no_grad():
                 a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                                estimated_priv=False, adapted_latent=False).numpy()
-            obs, _, done, _ = env.step(a)
+                                estimated_priv=False, adapted_latent=False)
+                if stochastic:
+                    a = a + std * torch.randn(a.shape, generator=noise)
+            obs, _, done, _ = env.step(a.numpy())
             first = done & ~finished
             successes += env.last_success[first].tolist()
             traversed += env.last_traversed[first].tolist()
@@ -68,6 +73,8 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=16)
     ap.add_argument("--num-envs", type=int, default=8)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--stochastic", action="store_true",
+                    help="sample actions from the policy's Gaussian (as in training)")
     args = ap.parse_args(argv)
     from leeps_drake.systems.policy import load_policy_checkpoint
     if not args.policy.is_file():
@@ -86,14 +93,16 @@ def main(argv=None):
     for kind in kinds:
         for d in diffs:
             t0 = time.perf_counter()
-            r = evaluate(ckpt, kind, d, args.episodes, args.num_envs)
+            r = evaluate(ckpt, kind, d, args.episodes, args.num_envs,
+                         stochastic=args.stochastic)
             r["wall_s"] = time.perf_counter() - t0
             rows.append(r)
             print(f"| {kind} | {d:.2f} | {r['episodes']} | {r['success']:.2f} | "
                   f"{r['traversed']:.2f} | {r['median_distance']:.2f} | "
                   + ", ".join(f"{k} {v:.2f}" for k, v in r["ended"].items()) + " |", flush=True)
     if args.out:
-        args.out.write_text(json.dumps({"policy": str(args.policy), **trained, "results": rows},
+        args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
+                                        "stochastic": args.stochastic, "results": rows},
                                        indent=1))
 
 
