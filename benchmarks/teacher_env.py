@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-import torch  # noqa: F401  (before pydrake, as train.py does)
+import torch  # before pydrake, as train.py imports them
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
@@ -83,6 +83,9 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args(argv)
+    if args.steps < 1:
+        raise SystemExit("teacher_env.py: error: --steps must be >= 1")
+    torch.set_num_threads(1)  # as in a rollout worker
     from leeps_drake.systems.policy import load_policy_checkpoint
     from training.checkpoint import load_checkpoint
     if not args.policy.is_file():

@@ -33,8 +33,10 @@ from leeps_drake.terrain.heightmap import FLOOR_Z
 
 
 POOL_GROWTH = 16  # terrain pools grow in steps of this many boxes
-# Why an episode ended (LeepsEnv.last_end_reason indexes this).
-END_REASONS = ("time_out", "body_contact", "tilt", "low_base", "off_course")
+# Why an episode ended (LeepsEnv.last_end_reason indexes this): the time limit, a solver failure
+# or non-finite state ("broken", cut like a time-out), or the first true termination cause in
+# this order.
+END_REASONS = ("time_out", "broken", "body_contact", "tilt", "low_base", "off_course")
 
 
 class LeepsEnv:
@@ -81,8 +83,10 @@ class LeepsEnv:
         # Outcome of each env's last finished episode (evaluation reads these).
         self.last_success = np.zeros(n, bool)
         self.last_traversed = np.zeros(n)
-        self.last_distance = np.zeros(n)  # base to target, m
+        self.last_distance = np.zeros(n)  # [m] base to target at the end (NaN: non-finite)
         self.last_end_reason = np.zeros(n, int)  # index into END_REASONS
+        # This step's reason per env (END_REASONS index; 0 where none applies yet).
+        self._end_reason = np.zeros(n, int)
         # Per-episode randomization.
         self.added_mass = np.zeros(n)
         self.motor_strength = np.ones((n, 12))
@@ -247,11 +251,13 @@ class LeepsEnv:
         # episode is cut like a time-out (no penalty, no demotion) and counted.
         broken = failed | ~np.all(np.isfinite(self.q_full), axis=1) | ~np.all(
             np.isfinite(self.v_full), axis=1)
-        causes = (self.body_contact[:, 0], (np.abs(roll) > tc.max_roll)
-                  | (np.abs(pitch) > tc.max_pitch), p[:, 2] - ground < tc.min_base_height,
-                  lateral > tc.lateral_margin)  # in END_REASONS[1:] order
-        self._causes = causes
-        terminated = ~broken & (causes[0] | causes[1] | causes[2] | causes[3])
+        causes = {"body_contact": self.body_contact[:, 0],
+                  "tilt": (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
+                  "low_base": p[:, 2] - ground < tc.min_base_height,
+                  "off_course": lateral > tc.lateral_margin}
+        reasons = [broken] + [causes[r] for r in END_REASONS[2:]]  # the first true one wins
+        np.copyto(self._end_reason, np.select(reasons, np.arange(1, len(END_REASONS)), 0))
+        terminated = self._end_reason >= 2
         time_out = ((self.t >= cfg.episode_length - 1e-9) & ~terminated) | broken
         self.broken_episodes += int(broken.sum())
         q_star = joint_targets(applied, self._pd)
@@ -292,8 +298,7 @@ class LeepsEnv:
         self.last_success[ended] = success
         self.last_traversed[ended] = frac
         self.last_distance[ended] = d
-        cause = np.select([c[ended] for c in self._causes], [1, 2, 3, 4], 0)
-        self.last_end_reason[ended] = np.where(failed, cause, 0)
+        self.last_end_reason[ended] = self._end_reason[ended]  # 0 = the time limit
         info = {f"rew_{k}": float(np.mean(v[ended])) for k, v in self.episode_sums.items()}
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))

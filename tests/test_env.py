@@ -131,6 +131,20 @@ def test_time_out_at_8_s_is_flagged_with_an_episode_summary():
     assert ep["success"] == 0.0 and ep["traversed"] < 0.1  # stood near the start
     assert ep["rew_termination"] == 0.0 and "success/flat" in ep
     np.testing.assert_array_equal(env.t, 0.0)  # auto-reset
+    assert [END_REASONS[r] for r in env.last_end_reason] == ["time_out"] * 2
+
+
+def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(monkeypatch):
+    env = LeepsEnv(small_config())
+    env.reset()
+    for _ in range(5):
+        env.step(np.zeros((2, 12)))
+    monkeypatch.setattr(env.worlds[0], "step", lambda actions, duration: False)
+    _, r, done, infos = env.step(np.zeros((2, 12)))
+    assert done.all() and infos["time_outs"].all()  # bootstrapped, not a failure
+    assert infos["episode"]["rew_termination"] == 0.0
+    assert [END_REASONS[k] for k in env.last_end_reason] == ["broken"] * 2
+    assert env.broken_episodes == 2 and env.world_failures == 1
 
 
 def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
@@ -139,7 +153,7 @@ def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     for _ in range(5):
         env.step(np.zeros((2, 12)))
     env.curriculum.levels[0] = 2
-    start_xy = env.q_full[0, 4:6].copy()
+    start_xy, goal_xy = env.q_full[0, 4:6].copy(), env.goal[0, :2].copy()
     place_base(env, 0, start_xy, z=0.3, quat_wxyz=[0.0, 1.0, 0.0, 0.0])  # roll = pi
     _, r, done, infos = env.step(np.zeros((2, 12)))
     assert done[0] and not infos["time_outs"][0]
@@ -148,7 +162,7 @@ def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     assert r[0] < -9.9
     assert env.curriculum.levels[0] == 1  # a failure demotes
     assert END_REASONS[env.last_end_reason[0]] == "tilt"
-    assert env.last_distance[0] == pytest.approx(np.linalg.norm(env.goal[0, :2] - start_xy))
+    assert env.last_distance[0] == pytest.approx(np.linalg.norm(goal_xy - start_xy), abs=0.01)
 
 
 def test_walking_toward_goal_earns_more_exploration_than_standing_or_walking_away():

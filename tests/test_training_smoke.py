@@ -64,12 +64,14 @@ def test_checkpoint_drives_simulate_headless(smoke_run):
 
 
 def test_evaluate_reports_a_success_rate(smoke_run):
+    from leeps_drake.env import END_REASONS
     from leeps_drake.systems.policy import load_policy_checkpoint
     r = evaluate_mod.evaluate(load_policy_checkpoint(smoke_run / "last.pt"), "flat", 0.0,
                               episodes=2, num_envs=2)
     assert r["episodes"] >= 2 and 0.0 <= r["success"] <= 1.0
     assert r["median_distance"] >= 0.0
-    assert sum(r["ended"].values()) == pytest.approx(1.0)  # every episode ended for one reason
+    assert set(r["ended"]) <= set(END_REASONS)
+    assert round(sum(r["ended"].values()) * r["episodes"]) == r["episodes"]
 
 
 def test_stochastic_evaluation_samples_other_actions(smoke_run):

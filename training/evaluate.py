@@ -1,13 +1,14 @@
 """Success rates of a teacher checkpoint per terrain kind and difficulty (paper Fig. 4 style).
 
     python training/evaluate.py --policy runs/teacher/last.pt [--kinds flat,stairs]
-        [--difficulties 0,0.5,1] [--episodes 16] [--out runs/teacher/eval.json]
+        [--difficulties 0,0.5,1] [--episodes 16] [--stochastic] [--out runs/teacher/eval.json]
 
-Every episode runs the deterministic policy (the Gaussian mean; --stochastic samples from the
-Gaussian, as in training) in the training env with its domain randomization, on a fresh tile at the given difficulty, one episode per env; success =
-the base ends within the env's success_radius (0.5 m) of the target. Prints a markdown table
-(with the median final distance to the target and why episodes ended: time-out or a
-termination cause) and writes JSON.
+Every episode runs the deterministic policy (the Gaussian mean, on the privileged latent) in the
+training env with its domain randomization, on a fresh tile at the given difficulty, one episode
+per env; --stochastic adds the policy's Gaussian noise to that mean. Success = the base ends
+within the env's success_radius (0.5 m) of the target. Prints a markdown table (with the median
+final distance to the target and why episodes ended: the time limit, a broken simulation, or
+a termination cause) and writes JSON.
 """
 import argparse
 import dataclasses
@@ -26,8 +27,8 @@ if str(REPO) not in sys.path:
 def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
              seed: int = 123, stochastic: bool = False) -> dict:
     """The first episode of every env counts (envs that fail early would otherwise finish
-    more episodes than the ones that run the full 8 s). stochastic: sample the actions from the
-    policy's Gaussian, as in training, instead of taking its mean."""
+    more episodes than the ones that run the full 8 s). stochastic: add the policy's Gaussian
+    noise to its mean action."""
     import torch
 
     from leeps_drake.env import END_REASONS, LeepsEnv
@@ -61,8 +62,13 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         round_ += 1
     return {"kind": kind, "difficulty": difficulty, "episodes": len(successes),
             "success": float(np.mean(successes)), "traversed": float(np.mean(traversed)),
-            "median_distance": float(np.median(distance)),
+            "median_distance": float(np.nanmedian(distance)) if np.isfinite(distance).any()
+            else None,
             "ended": {r: reasons.count(r) / len(reasons) for r in END_REASONS if r in reasons}}
+
+
+def _fmt(x) -> str:
+    return "--" if x is None else f"{x:.2f}"
 
 
 def main(argv=None):
@@ -74,7 +80,7 @@ def main(argv=None):
     ap.add_argument("--num-envs", type=int, default=8)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--stochastic", action="store_true",
-                    help="sample actions from the policy's Gaussian (as in training)")
+                    help="add the policy's Gaussian noise to its mean action")
     args = ap.parse_args(argv)
     from leeps_drake.systems.policy import load_policy_checkpoint
     if not args.policy.is_file():
@@ -98,7 +104,7 @@ def main(argv=None):
             r["wall_s"] = time.perf_counter() - t0
             rows.append(r)
             print(f"| {kind} | {d:.2f} | {r['episodes']} | {r['success']:.2f} | "
-                  f"{r['traversed']:.2f} | {r['median_distance']:.2f} | "
+                  f"{r['traversed']:.2f} | {_fmt(r['median_distance'])} | "
                   + ", ".join(f"{k} {v:.2f}" for k, v in r["ended"].items()) + " |", flush=True)
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained,

@@ -63,7 +63,7 @@ class ScanDotConfig:
     apex_grids: list[ScanGrid] = field(default_factory=lambda: [_apex_grid()])
     terrain_offset: float = 0.0  # [m] subtracted from base_z - h (EP uses 0.3 for the A1)
     terrain_min: float = -1.0  # [m]
-    terrain_max: float = 1.0  # [m] a pit or gap saturates here
+    terrain_max: float = 1.0  # [m] a 1 m pit (FLOOR_Z) saturates here
     apex_min: float = -1.0  # [m] a ceiling below the base reads negative
     apex_max: float = 1.0  # [m] open sky (and anything higher) saturates here
 

@@ -42,7 +42,7 @@ def pit_floor(length: float, width: float, difficulty: float) -> list:
     """The pit's bottom across the course over x in [0, length], PIT_DEPTH.at(d) below the
     ground; none where that reaches the floor."""
     depth = PIT_DEPTH.at(difficulty)
-    if -depth <= FLOOR_Z + 1e-9:
+    if -depth <= FLOOR_Z + 1e-3:  # no box thinner than a millimetre
         return []
     return [column(0.0, length, -0.5 * width, 0.5 * width, top=-depth)]
 

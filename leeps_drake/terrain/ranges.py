@@ -62,11 +62,12 @@ RANGES: dict[str, Range] = {
 STONE_SPACING = Range("stone spacing [m]", 0.05, 0.25)  # the stepping stones' second dimension
 # How far the pit under a gap drops below the ground (EP: U(0.2, 1.0) m; RPL leap 0.4-0.8 m). At
 # full depth the pit bottom is the tile's floor (heightmap.FLOOR_Z). With a 1 m pit at every
-# level the gap level stayed near 1: a foot that slipped into the 10 cm gap could not be lifted
-# out (iteration 18100, 16 episodes at d = 0.2: 62% ended by trunk contact). From iteration 18267
-# to 18800 the mean gap level rose from 0.42 to 0.80. The stepping stones keep the 1 m pit: over
-# a 0.2 m one their 5 cm slots became traps (success at d = 0 fell from ~0.5 to 0, the robots
-# wedged with a leg in a slot, base 0.16-0.2 m up).
+# level the mean gap level had stayed near 1 (gaps of 0.10-0.21 m): a foot that slipped into the
+# gap could not be lifted out (iteration 18100, 16 episodes at d = 0.2, a 0.3 m gap: 62% ended
+# by trunk contact). With this depth the mean gap level rose from 0.42 to 1.22 over iterations
+# 18267-19600. The stepping stones keep the 1 m pit: over a 0.2 m one their 5 cm slots became
+# traps (training success on stones 0.23-0.27 before, 0.00-0.03 after; the robots wedged with
+# a leg in a slot, base 0.16-0.2 m up).
 PIT_DEPTH = Range("pit depth [m]", 0.2, 1.0)
 
 

@@ -2,7 +2,8 @@
 
 Tile frame = world frame. The robot starts near x = 0 facing +x and the target lies beyond the
 obstacle along +x. Walkable tops sit near z = 0; everything stands on the floor half-space at
-``heightmap.FLOOR_Z`` (pits and gaps are where no box covers the floor).
+``heightmap.FLOOR_Z`` (pits are where no box covers the floor; a gap's pit may have a bottom box
+above it, ``parkour.pit_floor``).
 """
 from __future__ import annotations
 

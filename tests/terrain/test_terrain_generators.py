@@ -109,7 +109,7 @@ def test_gap_is_a_pit_of_the_gap_width_and_the_pit_depth(d):
     np.testing.assert_allclose(h[inside & (h < -0.1)], -PIT_DEPTH.at(d), atol=1e-9)
 
 
-def test_pits_deepen_with_difficulty_to_the_floor():
+def test_gap_pit_deepens_with_difficulty_to_the_floor():
     assert PIT_DEPTH.at(0.0) == 0.2 and -PIT_DEPTH.at(1.0) == FLOOR_Z
     for d in (0.0, 0.5, 1.0):
         t = tile_of("gap", d)
@@ -189,7 +189,7 @@ def test_stepping_stones_size_and_spacing_on_the_centre_row(d):
     exit_x = tile.target[0] - LAYOUT.target_past_exit
     field = (xs > LAYOUT.run_up + 0.5 * RES) & (xs < exit_x - 0.5 * RES)
     stones = runs(field & (h > -0.1))
-    pits = runs(field & (h < -0.1))
+    pits = runs(field & (h == FLOOR_Z))  # the stones stand over the 1 m pit at every d
     assert len(stones) >= 4
     np.testing.assert_allclose(stones * RES, tile.critical_dimension, atol=RES + 1e-9)
     np.testing.assert_allclose(pits * RES, STONE_SPACING.at(d), atol=RES + 1e-9)

@@ -15,9 +15,10 @@ env:
     feet_contact_forces: -0.005
     # At 1.2M samples the robots still crept (exploration +0.95 per episode against -5.7 of
     # shaping and normalization terms); triple the pull toward the goal.
-    # From iteration 18100 4.5 with the speed cap at 1.5 m/s (same pay per m/s below 1 m/s):
-    # courses are 6-6.6 m and the task reward starts at 6 s, so the robot must average ~1 m/s,
-    # but the term stopped paying at 1.0 m/s. At iteration 18100 (16 episodes at d = 0.5) most
+    # From iteration 18267 4.5 with the speed cap at 1.5 m/s: the same pay per m/s up to
+    # 1 m/s toward or away from the goal, more up to 1.5 m/s, and 1.5x inside near_goal.
+    # Why: courses are 6-6.6 m and the task reward starts at 6 s, so the robot must average
+    # ~1 m/s, but the term stopped paying at 1.0 m/s. At iteration 18100 (16 episodes, d = 0.5) most
     # slope and stairs failures were time-outs short of the target (slope: success 0.50, 88%
     # time-outs, median end 0.44 m away; stairs: median 1.18 m); on slope d = 0.5 the robots
     # averaged ~0.8 m/s and slowed on the ramp.
@@ -43,7 +44,7 @@ env:
 teacher:
   runner:
     save_every: 20
-    # 1 from iteration 18700. The PPO update on 1 thread: 0.24-0.27 s per iteration, with or
+    # 1 from iteration 18801. The PPO update on 1 thread: 0.24-0.27 s per iteration, with or
     # without a busy process beside it. On 2 threads with OMP_WAIT_POLICY=PASSIVE (train.py):
     # 0.33 s alone, 0.40 s beside a busy process, 0.37-0.43 s in the run (a sleeping thread
     # is woken for every op); with spinning threads 0.17 s alone but 4.8 s beside a busy
