@@ -4,6 +4,9 @@
         [--actions zero] [--robots-per-world N]
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
+"paired" = the median over rounds of (rate / the bare plant's rate in the same round; for the
+chunks rows, the bare plant timed right after): the bare plant's own rate drifts within a run.
+"x 1 proc" = the row's rate over the same envs in one process (the 2-process scaling).
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
 random actions U(-1, 1), auto-resets); "lockstep" = ProcessVecEnv with the N envs split over 2
 worker processes, one round trip per step; "chunks" = 2 processes with N/2 envs each that step
@@ -246,15 +249,22 @@ def main():
         for vec in to_close:
             vec.close()
     med = {k: float(np.median(v)) for k, v in rates.items()}
+    # Paired: each rate over the bare plant's in the same round, then the median over rounds.
+    paired = {k: float(np.median(np.array(v) / np.array(rates[("bare", 1, 1)])))
+              for k, v in rates.items()}
     for n in args.envs:
         med[("chunks", n, 2)] = chunked_two_process(
             ctx, dataclasses.replace(base, num_envs=n), args.steps, warmup, args.repeats, amp)
+        # the bare plant again, right after: its rate drifts over a run
+        after = np.median([args.steps / timed(bare.step, args.steps)
+                           for _ in range(args.repeats)])
+        paired[("chunks", n, 2)] = med[("chunks", n, 2)] / after
     bare_rate = med[("bare", 1, 1)]
     busy_one, busy_scaling = busy_loop_scaling(ctx, args.busy_seconds)
 
     print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s")
     print(f"{'envs':>5} {'procs':>5} {'':>8} {'env-steps/s':>12} {'per proc':>9} "
-          f"{'x bare':>7} {'x bare*n':>9}  goal")
+          f"{'x bare':>7} {'paired':>7} {'x bare*n':>9} {'x 1 proc':>8}  goal")
     for (name, n, procs), rate in med.items():
         if name == "bare" or name == "bareN":
             continue
@@ -262,7 +272,8 @@ def main():
             f">= 1.8 (busy-loop ceiling here {busy_scaling:.2f})")
         how = {"env": "lockstep" if procs == 2 else "", "chunks": "chunks"}[name]
         print(f"{n:5d} {procs:5d} {how:>8} {rate:12.0f} {rate / procs:9.0f} "
-              f"{rate / bare_rate:7.2f} {rate / med[('bareN', n, 1)]:9.2f}  {goal}")
+              f"{rate / bare_rate:7.2f} {paired[(name, n, procs)]:7.2f} "
+              f"{rate / med[('bareN', n, 1)]:9.2f} {rate / med[('env', n, 1)]:8.2f}  {goal}")
     for n in args.envs:
         r = med[("bareN", n, 1)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "
