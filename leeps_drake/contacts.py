@@ -83,8 +83,10 @@ def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.nd
     MOMENT_ARM); small only if the feet alone explain tau (NaN if the input is not finite).
     """
     n = len(tau)
-    bad = ~(np.isfinite(tau).all(axis=1) & np.isfinite(R).all(axis=(1, 2))
-            & np.isfinite(q_joints).all(axis=1))
+    bad = np.zeros(n, bool)
+    if not np.isfinite(tau.sum() + R.sum() + q_joints.sum()):  # one check in the common case
+        bad = ~(np.isfinite(tau).all(axis=1) & np.isfinite(R).all(axis=(1, 2))
+                & np.isfinite(q_joints).all(axis=1))
     if bad.any():  # a broken state: solve a harmless stand-in, report a NaN residual
         tau, R, q_joints = tau.copy(), R.copy(), q_joints.copy()
         tau[bad], R[bad], q_joints[bad] = 0.0, np.eye(3), -1.5

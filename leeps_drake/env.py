@@ -85,8 +85,7 @@ class LeepsEnv:
         self.last_traversed = np.zeros(n)
         self.last_distance = np.zeros(n)  # [m] base to target at the end (NaN: non-finite)
         self.last_end_reason = np.zeros(n, int)  # index into END_REASONS
-        # This step's reason per env (END_REASONS index; 0 where none applies yet).
-        self._end_reason = np.zeros(n, int)
+        self._causes: list[np.ndarray] = []  # this step's END_REASONS[1:] masks (N,) each
         # Per-episode randomization.
         self.added_mass = np.zeros(n)
         self.motor_strength = np.ones((n, 12))
@@ -255,9 +254,9 @@ class LeepsEnv:
                   "tilt": (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
                   "low_base": p[:, 2] - ground < tc.min_base_height,
                   "off_course": lateral > tc.lateral_margin}
-        reasons = [broken] + [causes[r] for r in END_REASONS[2:]]  # the first true one wins
-        np.copyto(self._end_reason, np.select(reasons, np.arange(1, len(END_REASONS)), 0))
-        terminated = self._end_reason >= 2
+        self._causes = [broken] + [causes[r] for r in END_REASONS[2:]]  # for last_end_reason
+        terminated = ~broken & (causes["body_contact"] | causes["tilt"] | causes["low_base"]
+                                | causes["off_course"])
         time_out = ((self.t >= cfg.episode_length - 1e-9) & ~terminated) | broken
         self.broken_episodes += int(broken.sum())
         q_star = joint_targets(applied, self._pd)
@@ -298,7 +297,9 @@ class LeepsEnv:
         self.last_success[ended] = success
         self.last_traversed[ended] = frac
         self.last_distance[ended] = d
-        self.last_end_reason[ended] = self._end_reason[ended]  # 0 = the time limit
+        # The first true cause in END_REASONS order; 0 = the time limit.
+        self.last_end_reason[ended] = np.select([c[ended] for c in self._causes],
+                                                np.arange(1, len(END_REASONS)), 0)
         info = {f"rew_{k}": float(np.mean(v[ended])) for k, v in self.episode_sums.items()}
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))
