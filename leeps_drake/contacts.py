@@ -83,11 +83,10 @@ def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.nd
     MOMENT_ARM); small only if the feet alone explain tau (NaN if the input is not finite).
     """
     n = len(tau)
-    bad = np.zeros(n, bool)
-    if not np.isfinite(tau.sum() + R.sum() + q_joints.sum()):  # one check in the common case
+    finite = np.isfinite(tau.sum() + R.sum() + q_joints.sum())  # one check in the common case
+    if not finite:  # a broken state: solve a harmless stand-in, report a NaN residual
         bad = ~(np.isfinite(tau).all(axis=1) & np.isfinite(R).all(axis=(1, 2))
                 & np.isfinite(q_joints).all(axis=1))
-    if bad.any():  # a broken state: solve a harmless stand-in, report a NaN residual
         tau, R, q_joints = tau.copy(), R.copy(), q_joints.copy()
         tau[bad], R[bad], q_joints[bad] = 0.0, np.eye(3), -1.5
     offset_b = np.broadcast_to((-FOOT_RADIUS * R[:, 2, :])[:, None, :], (n, 4, 3))
@@ -104,5 +103,6 @@ def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.nd
     ang = tau[:, 0:3] - np.stack([(ry * fz - rz * fy).sum(axis=1), (rz * fx - rx * fz).sum(axis=1),
                                   (rx * fy - ry * fx).sum(axis=1)], axis=1)
     residual = np.maximum(np.linalg.norm(lin, axis=1), np.linalg.norm(ang, axis=1) / MOMENT_ARM)
-    residual[bad] = np.nan
+    if not finite:
+        residual[bad] = np.nan
     return out, residual

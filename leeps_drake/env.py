@@ -250,13 +250,11 @@ class LeepsEnv:
         # episode is cut like a time-out (no penalty, no demotion) and counted.
         broken = failed | ~np.all(np.isfinite(self.q_full), axis=1) | ~np.all(
             np.isfinite(self.v_full), axis=1)
-        causes = {"body_contact": self.body_contact[:, 0],
-                  "tilt": (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
-                  "low_base": p[:, 2] - ground < tc.min_base_height,
-                  "off_course": lateral > tc.lateral_margin}
-        self._causes = [broken] + [causes[r] for r in END_REASONS[2:]]  # for last_end_reason
-        terminated = ~broken & (causes["body_contact"] | causes["tilt"] | causes["low_base"]
-                                | causes["off_course"])
+        # In END_REASONS[1:] order (broken, body_contact, tilt, low_base, off_course).
+        self._causes = [broken, self.body_contact[:, 0],
+                        (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
+                        p[:, 2] - ground < tc.min_base_height, lateral > tc.lateral_margin]
+        terminated = ~broken & np.logical_or.reduce(self._causes[1:])
         time_out = ((self.t >= cfg.episode_length - 1e-9) & ~terminated) | broken
         self.broken_episodes += int(broken.sum())
         q_star = joint_targets(applied, self._pd)

@@ -106,9 +106,8 @@ class EnvConfig:
     terrain_pool_size: int = 16
     # Envs per Drake world (one plant and Simulator stepping them together; env_instance.py;
     # a solver failure resets the whole world). 20 envs driven by the teacher (iteration
-    # 13640, all ten kinds): 1816-1839 env-steps/s with 10 per world, 1536-1552 with 1 and
-    # 1461-1547 with 20 (a new tile costs ~1.2 ms more per robot in its world; that run
-    # predates the floor fix, so robots 13-19 had no floor under their pits).
+    # 19120, benchmarks/results/teacher_env.txt): 1868-1959 env-steps/s with 10 per world,
+    # 1842-1924 with 5, 1611-1656 with 1 and 1548-1703 with 20.
     robots_per_world: int = 10
     scan: ScanDotConfig = field(default_factory=ScanDotConfig)
     rewards: dict[str, float] = field(default_factory=default_reward_weights)
