@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from leeps_drake.observations import (LINK_LENGTH, THIGH_OFFSET_Y, foot_positions_base,
+from leeps_drake.observations import (LINK_LENGTH, THIGH_OFFSET_Y, foot_positions_base, norm,
                                       quat_to_matrix)
 from leeps_drake.robot import FOOT_RADIUS
 
@@ -97,12 +97,12 @@ def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.nd
         out = np.empty((n, 4, 3))
     np.einsum("nij,nkj->nki", R, f_b, out=out)
     r_w = np.einsum("nij,nkj->nki", R, foot_positions_base(q_joints) + offset_b)
-    lin = tau[:, 3:6] - out.sum(axis=1)
+    lin = tau[:, 3:6] - np.add.reduce(out, axis=1)
     rx, ry, rz = r_w[..., 0], r_w[..., 1], r_w[..., 2]  # sum of r x f (np.cross is slow)
     fx, fy, fz = out[..., 0], out[..., 1], out[..., 2]
     ang = tau[:, 0:3] - np.stack([(ry * fz - rz * fy).sum(axis=1), (rz * fx - rx * fz).sum(axis=1),
                                   (rx * fy - ry * fx).sum(axis=1)], axis=1)
-    residual = np.maximum(np.linalg.norm(lin, axis=1), np.linalg.norm(ang, axis=1) / MOMENT_ARM)
+    residual = np.maximum(norm(lin, axis=1), norm(ang, axis=1) / MOMENT_ARM)
     if not finite:
         residual[bad] = np.nan
     return out, residual

@@ -26,7 +26,7 @@ from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import joint_targets
-from leeps_drake.systems.scan_dots import apex_scan, scan_points, terrain_scan
+from leeps_drake.systems.scan_dots import apex_scan, sample_maps, scan_points, terrain_scan
 from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
 from leeps_drake.terrain.generators import make_tile
 from leeps_drake.terrain.heightmap import FLOOR_Z
@@ -219,6 +219,10 @@ class LeepsEnv:
             self._R = obs_mod.quat_to_matrix(q[:, 0:4])
         return self._R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
 
+    def _ground(self, p: np.ndarray) -> np.ndarray:
+        """(N,) terrain height of each env's height-map cell under base position p (N, 3)."""
+        return sample_maps(self.height_maps, self.grid, p[:, 0:1], p[:, 1:2])[:, 0]
+
     def _evaluate(self, actions, applied, failed):
         cfg = self.cfg
         R, p, omega_w, v_w = self._base()
@@ -227,29 +231,22 @@ class LeepsEnv:
         foot_w = np.einsum("nij,nkj->nki", R, foot_b) + p[:, None, :]
         foot_vel = (foot_w - self.foot_pos) / cfg.control_dt
         self.foot_pos[:] = foot_w
-        contact = np.linalg.norm(self.foot_force, axis=2) > 1.0
+        contact = obs_mod.norm(self.foot_force, axis=2) > 1.0
         touchdown = contact & (self.contact_time == 0.0)
         air_at_td = np.where(touchdown, self.air_time, 0.0)
         self.contact_time = np.where(contact, self.contact_time + cfg.control_dt, 0.0)
         self.air_time = np.where(contact, 0.0, self.air_time + cfg.control_dt)
-        g = self.grid
-        fi = np.clip(np.rint((foot_w[..., 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
-        fj = np.clip(np.rint((foot_w[..., 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
-        env_idx = np.arange(self.num_envs)[:, None]
-        on_edge = self.edge_maps[env_idx, fi, fj]
-        bi = np.clip(np.rint((p[:, 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
-        bj = np.clip(np.rint((p[:, 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
-        ground = self.height_maps[np.arange(self.num_envs), bi, bj]
+        on_edge = sample_maps(self.edge_maps, self.grid, foot_w[..., 0], foot_w[..., 1])
+        ground = self._ground(p)
         roll, pitch = obs_mod.roll_pitch_of(R)
         tc = cfg.termination
         line = self.goal[:, :2] - self.start_xy
         rel = p[:, :2] - self.start_xy
         lateral = np.abs(line[:, 0] * rel[:, 1] - line[:, 1] * rel[:, 0]) / np.maximum(
-            np.linalg.norm(line, axis=1), 1e-6)
+            obs_mod.norm(line, axis=1), 1e-6)
         # A solver failure or a non-finite state is the simulator's fault, not the policy's: the
         # episode is cut like a time-out (no penalty, no demotion) and counted.
-        broken = failed | ~np.all(np.isfinite(self.q_full), axis=1) | ~np.all(
-            np.isfinite(self.v_full), axis=1)
+        broken = failed | ~np.logical_and.reduce(np.isfinite(self._qv), axis=1)
         # In END_REASONS[1:] order (broken, body_contact, tilt, low_base, off_course).
         self._causes = [broken, self.body_contact[:, 0],
                         (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
@@ -258,9 +255,10 @@ class LeepsEnv:
         time_out = ((self.t >= cfg.episode_length - 1e-9) & ~terminated) | broken
         self.broken_episodes += int(broken.sum())
         q_star = joint_targets(applied, self._pd)
-        torque = np.clip(self._pd.kp * self.motor_strength * (q_star - q_j)
-                         - self._pd.kd * self.motor_strength * qd_j, -EFFORT_LIMIT, EFFORT_LIMIT)
-        d_goal = np.linalg.norm(self.goal[:, :2] - p[:, :2], axis=1)
+        torque = obs_mod.clip(self._pd.kp * self.motor_strength * (q_star - q_j)
+                              - self._pd.kd * self.motor_strength * qd_j, -EFFORT_LIMIT,
+                              EFFORT_LIMIT)
+        d_goal = obs_mod.norm(self.goal[:, :2] - p[:, :2], axis=1)
         s = rew.StepData(
             t=self.t, episode_length=cfg.episode_length, task_start=cfg.task_start, base_pos=p,
             base_vel=v_w, base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
@@ -414,21 +412,18 @@ class LeepsEnv:
         obs = self.obs
         obs_mod.write_proprio(obs["proprio"], R, omega_w, q_j, qd_j, self.last_action, goal_dir,
                               dist, time_left)
-        g = self.grid
-        bi = np.clip(np.rint((p[:, 0] - g.x0) / g.resolution), 0, g.nx - 1).astype(int)
-        bj = np.clip(np.rint((p[:, 1] - g.y0) / g.resolution), 0, g.ny - 1).astype(int)
-        ground = self.height_maps[np.arange(self.num_envs), bi, bj]
-        contact = np.linalg.norm(self.foot_force, axis=2) > 1.0
+        ground = self._ground(p)
+        contact = obs_mod.norm(self.foot_force, axis=2) > 1.0
         # Base height clipped as the scan dots are, so a ScanDotSensor's dot at the base gives
         # the same value in any Drake diagram (systems/policy.py).
         sc = cfg.scan
-        height = np.clip(p[:, 2] - ground - sc.terrain_offset, sc.terrain_min,
-                         sc.terrain_max) + sc.terrain_offset
+        height = obs_mod.clip(p[:, 2] - ground - sc.terrain_offset, sc.terrain_min,
+                              sc.terrain_max) + sc.terrain_offset
         obs_mod.write_priv(obs["priv"], R, v_w, contact, height, self.goal[:, 2] - p[:, 2])
         sc = cfg.scan
         terrain_scan(self.height_maps, self.grid, p, yaw, self._scan_pts, offset=sc.terrain_offset,
                      clip=(sc.terrain_min, sc.terrain_max), out=obs["scan"])
-        apex_scan(self.ceiling_maps, g, p, yaw, self._apex_pts, clip=(sc.apex_min, sc.apex_max),
+        apex_scan(self.ceiling_maps, self.grid, p, yaw, self._apex_pts, clip=(sc.apex_min, sc.apex_max),
                   out=obs["apex"])
         obs_mod.write_factors(obs["factors"], self.added_mass, self.motor_strength, self.friction,
                               self.latency)

@@ -35,6 +35,18 @@ FACTOR_LAYOUT = (("added_mass", 1), ("motor_strength", 12), ("friction", 1), ("l
 ANG_VEL_SCALE, DOF_VEL_SCALE, LIN_VEL_SCALE, GOAL_DIST_SCALE = 0.25, 0.05, 2.0, 0.2
 
 
+# Per-step helpers: np.clip, np.linalg.norm and np.sum(axis=) pass through Python wrappers that
+# cost ~1 µs a call over the ufuncs they end in; the env calls them ~40 times a step. Same values.
+def clip(x, lo, hi, out=None) -> np.ndarray:
+    """np.clip(x, lo, hi, out=out) (NaN stays NaN)."""
+    return np.minimum(np.maximum(x, lo, out=out), hi, out=out)
+
+
+def norm(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """np.linalg.norm(x, axis=axis) of a real array: sqrt(sum x^2) along axis."""
+    return np.sqrt(np.add.reduce(x * x, axis=axis))
+
+
 def layout_size(layout) -> int:
     return sum(n for _, n in layout)
 
@@ -85,7 +97,7 @@ def yaw_of(R: np.ndarray) -> np.ndarray:
 
 def roll_pitch_of(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
-    pitch = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
+    pitch = np.arcsin(clip(-R[:, 2, 0], -1.0, 1.0))
     return roll, pitch
 
 
@@ -108,7 +120,7 @@ def goal_in_yaw_frame(base_xy: np.ndarray, yaw: np.ndarray, goal_xy: np.ndarray)
     d = goal_xy - base_xy
     c, s = np.cos(yaw), np.sin(yaw)
     local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
-    dist = np.linalg.norm(local, axis=1)
+    dist = norm(local, axis=1)
     return local / np.maximum(dist, 1e-6)[:, None], dist
 
 
@@ -123,9 +135,9 @@ def write_proprio(out: np.ndarray, R: np.ndarray, omega_w: np.ndarray, q_joints:
     out[:, PROPRIO["dof_vel"]] = v_joints * DOF_VEL_SCALE
     out[:, PROPRIO["last_action"]] = last_action
     out[:, PROPRIO["goal_dir_b"]] = goal_dir_b
-    out[:, PROPRIO["goal_dist"]] = np.clip(goal_dist * GOAL_DIST_SCALE, 0.0, 2.0)[:, None]
+    out[:, PROPRIO["goal_dist"]] = clip(goal_dist * GOAL_DIST_SCALE, 0.0, 2.0)[:, None]
     out[:, PROPRIO["time_left"]] = time_left[:, None]
-    return np.clip(out, -OBS_CLIP, OBS_CLIP, out=out)
+    return clip(out, -OBS_CLIP, OBS_CLIP, out=out)
 
 
 def write_priv(out: np.ndarray, R: np.ndarray, v_w: np.ndarray, foot_contact: np.ndarray,
@@ -134,7 +146,7 @@ def write_priv(out: np.ndarray, R: np.ndarray, v_w: np.ndarray, foot_contact: np
     out[:, PRIV["foot_contact"]] = foot_contact
     out[:, PRIV["base_height"]] = base_height[:, None]
     out[:, PRIV["goal_dz"]] = goal_dz[:, None]
-    return np.clip(out, -OBS_CLIP, OBS_CLIP, out=out)
+    return clip(out, -OBS_CLIP, OBS_CLIP, out=out)
 
 
 def write_factors(out: np.ndarray, added_mass, motor_strength, friction, latency) -> np.ndarray:

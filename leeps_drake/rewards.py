@@ -12,6 +12,8 @@ from typing import Callable
 
 import numpy as np
 
+from leeps_drake.observations import clip, norm
+
 REWARDS: dict[str, Callable] = {}
 PER_STEP: set[str] = set()
 
@@ -76,7 +78,7 @@ def _far(s: StepData) -> np.ndarray:
 @reward("task")
 def task(s: StepData):
     """Eq. 3: 1/(T - T_task) * 1/(1 + ||x_b - x_b*||) for t > T_task, else 0."""
-    d = np.linalg.norm(s.base_pos[:, :2] - s.goal[:, :2], axis=1)
+    d = norm(s.base_pos[:, :2] - s.goal[:, :2], axis=1)
     return (s.t > s.task_start) / (s.episode_length - s.task_start) / (1.0 + d)
 
 
@@ -89,15 +91,15 @@ def exploration(s: StepData):
     after 690k samples our teacher crept at ~0.2 m/s and reached no target.)
     """
     d = s.goal[:, :2] - s.base_pos[:, :2]
-    toward = np.sum(s.base_vel[:, :2] * d, axis=1) / (np.linalg.norm(d, axis=1) + 1e-6)
+    toward = np.add.reduce(s.base_vel[:, :2] * d, axis=1) / (norm(d, axis=1) + 1e-6)
     cap = s.params.exploration_speed_cap
-    return np.where(_far(s), np.clip(toward, -cap, cap) / cap, 1.0)
+    return np.where(_far(s), clip(toward, -cap, cap) / cap, 1.0)
 
 
 @reward("stall")
 def stall(s: StepData):
     """1 while slower than stall_speed and farther than near_goal from the goal."""
-    return (np.linalg.norm(s.base_vel[:, :2], axis=1) < s.params.stall_speed) & _far(s)
+    return (norm(s.base_vel[:, :2], axis=1) < s.params.stall_speed) & _far(s)
 
 
 @reward("termination", per_step=True)
@@ -110,34 +112,34 @@ def termination(s: StepData):
 @reward("feet_contact_forces")
 def feet_contact_forces(s: StepData):
     """sum_feet max(||F|| - F_max, 0) [N]."""
-    f = np.linalg.norm(s.foot_force, axis=2)
-    return np.sum(np.maximum(f - s.params.max_contact_force, 0.0), axis=1)
+    f = norm(s.foot_force, axis=2)
+    return np.add.reduce(np.maximum(f - s.params.max_contact_force, 0.0), axis=1)
 
 
 @reward("slip")
 def slip(s: StepData):
     """sum_feet contact * ||v_foot,xy||^2: stance feet should not slide."""
-    return np.sum(s.foot_contact * np.sum(s.foot_vel[..., :2] ** 2, axis=2), axis=1)
+    return np.add.reduce(s.foot_contact * np.add.reduce(s.foot_vel[..., :2] ** 2, axis=2), axis=1)
 
 
 @reward("swing")
 def swing(s: StepData):
     """sum_feet at touchdown max(min_swing - t_air, 0): too-short swings."""
     short = np.maximum(s.params.min_swing - s.air_time_at_touchdown, 0.0)
-    return np.sum(s.touchdown * short, axis=1)
+    return np.add.reduce(s.touchdown * short, axis=1)
 
 
 @reward("check_contact")
 def check_contact(s: StepData):
     """sum_feet max(t_stance - max_stance, 0) while far from the goal: too-long stances."""
-    return np.sum(np.maximum(s.contact_time - s.params.max_stance, 0.0), axis=1) * _far(s)
+    return np.add.reduce(np.maximum(s.contact_time - s.params.max_stance, 0.0), axis=1) * _far(s)
 
 
 @reward("stumble")
 def stumble(s: StepData):
     """1 if any foot has a horizontal force > 4x its vertical force (hits a vertical face)."""
-    fxy = np.linalg.norm(s.foot_force[..., :2], axis=2)
-    return np.any(fxy > 4.0 * np.abs(s.foot_force[..., 2]), axis=1).astype(float)
+    fxy = norm(s.foot_force[..., :2], axis=2)
+    return np.logical_or.reduce(fxy > 4.0 * np.abs(s.foot_force[..., 2]), axis=1).astype(float)
 
 
 @reward("collision")
@@ -150,26 +152,26 @@ def collision(s: StepData):
 @reward("feet_edge")
 def feet_edge(s: StepData):
     """Number of feet in contact on an edge cell (height step > threshold along x or y)."""
-    return np.sum(s.foot_contact & s.foot_on_edge, axis=1).astype(float)
+    return np.add.reduce(s.foot_contact & s.foot_on_edge, axis=1).astype(float)
 
 
 # --- normalization -------------------------------------------------------------------------
 @reward("action_rate")
 def action_rate(s: StepData):
     """||a_t - a_{t-1}||^2."""
-    return np.sum((s.action - s.last_action) ** 2, axis=1)
+    return np.add.reduce((s.action - s.last_action) ** 2, axis=1)
 
 
 @reward("dof_error")
 def dof_error(s: StepData):
     """||q - q_default||^2: stay near the default configuration."""
-    return np.sum((s.q - s.q_default) ** 2, axis=1)
+    return np.add.reduce((s.q - s.q_default) ** 2, axis=1)
 
 
 @reward("torques")
 def torques(s: StepData):
     """||tau||^2 [N^2 m^2]: energy use."""
-    return np.sum(s.torque ** 2, axis=1)
+    return np.add.reduce(s.torque ** 2, axis=1)
 
 
 @reward("lin_vel_z")
@@ -181,13 +183,13 @@ def lin_vel_z(s: StepData):
 @reward("ang_vel_xy")
 def ang_vel_xy(s: StepData):
     """||omega_xy||^2 in the base frame: roll and pitch rates."""
-    return np.sum(s.base_omega_b[:, :2] ** 2, axis=1)
+    return np.add.reduce(s.base_omega_b[:, :2] ** 2, axis=1)
 
 
 @reward("orientation")
 def orientation(s: StepData):
     """||g_xy||^2: base tilt."""
-    return np.sum(s.gravity_b[:, :2] ** 2, axis=1)
+    return np.add.reduce(s.gravity_b[:, :2] ** 2, axis=1)
 
 
 def check_weights(weights: dict[str, float]) -> None:

@@ -25,6 +25,7 @@ from pydrake.geometry import Box, Convex, GeometryVersion, HalfSpace, QueryObjec
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from leeps_drake.observations import clip as _clip
 from leeps_drake.terrain.heightmap import (FLOOR_Z, GridSpec, box_corners, box_planes,
                                           rasterize_polytopes)
 from leeps_drake.terrain.tile import TILE_GRID
@@ -119,8 +120,8 @@ def sample_maps(maps: np.ndarray, grid: GridSpec, x: np.ndarray, y: np.ndarray,
     """
     i = np.rint((x - grid.x0) * (1.0 / grid.resolution))
     j = np.rint((y - grid.y0) * (1.0 / grid.resolution))
-    np.clip(i, 0, grid.nx - 1, out=i)
-    np.clip(j, 0, grid.ny - 1, out=j)
+    _clip(i, 0, grid.nx - 1, out=i)
+    _clip(j, 0, grid.ny - 1, out=j)
     flat = i * grid.ny
     flat += j
     if maps.ndim == 3:
@@ -137,7 +138,7 @@ def terrain_scan(height_maps: np.ndarray, grid: GridSpec, base_xyz: np.ndarray,
     x, y = scan_xy_world(base_xyz, np.asarray(base_yaw, dtype=float).reshape(-1), points)
     h = sample_maps(height_maps, grid, x, y, out=out)
     np.subtract(base_xyz[:, 2:3] - offset, h, out=h)
-    return np.clip(h, clip[0], clip[1], out=h)
+    return _clip(h, clip[0], clip[1], out=h)
 
 
 def apex_scan(ceiling_maps: np.ndarray, grid: GridSpec, base_xyz: np.ndarray,
@@ -148,7 +149,7 @@ def apex_scan(ceiling_maps: np.ndarray, grid: GridSpec, base_xyz: np.ndarray,
     x, y = scan_xy_world(base_xyz, np.asarray(base_yaw, dtype=float).reshape(-1), points)
     c = sample_maps(ceiling_maps, grid, x, y, out=out)
     np.subtract(c, base_xyz[:, 2:3], out=c)
-    return np.clip(c, clip[0], clip[1], out=c)
+    return _clip(c, clip[0], clip[1], out=c)
 
 
 Polytope = tuple[np.ndarray, np.ndarray, np.ndarray]  # (normals, offsets, (V, 3) vertices) in W
