@@ -30,6 +30,7 @@ from training.normalizer import ObservationNormalizer
 from training.ppo import PPO
 from training.storage import RolloutStorage, bootstrap_time_outs
 from training.teacher import build_teacher, required_groups
+from training.threads import UpdateThreads
 from training.train_config import RunnerConfig, TeacherTrainConfig  # noqa: F401 (re-export)
 
 
@@ -48,6 +49,9 @@ class OnPolicyRunner:
         self.config_text, self.extra_state = config_text, extra_state
         if cfg.runner.torch_threads > 0:
             torch.set_num_threads(cfg.runner.torch_threads)
+        self._threads = torch.get_num_threads()
+        self._update_threads = (UpdateThreads(cfg.runner.update_threads)
+                                if cfg.runner.update_threads else None)
         seed_everything(cfg.runner.seed)
         self.actor_critic, self.estimator, self.adaptation = build_teacher(
             env.obs_sizes, env.num_actions, cfg.policy, cfg.estimator, cfg.adaptation,
@@ -199,9 +203,17 @@ class OnPolicyRunner:
             start = time.perf_counter()
             sums, counts = {}, {}
             reward_sum = self._collect(sums, counts)
+            threads = self._threads
+            if self._update_threads is not None:
+                threads = self._update_threads.next()
+                torch.set_num_threads(threads)
             collected = time.perf_counter()
             losses = self.ppo.update(self.storage, self.iteration)
             done = time.perf_counter()
+            if self._update_threads is not None:
+                self._update_threads.record(threads, done - collected)
+                torch.set_num_threads(self._threads)
+            losses["update_threads"] = threads
             self.total_samples += steps
             self.wall_time += done - start
             self._log(losses, sums, counts, reward_sum / steps, collected - start,
@@ -227,7 +239,7 @@ class OnPolicyRunner:
                "mean_reward": mean_reward, "mean_episode_length": mean_length,
                "mean_step_reward": step_reward}
         row.update({k: sums[k] / counts[k] for k in sums})
-        plain = ("learning_rate", "kl", "action_std", "roa_coef")
+        plain = ("learning_rate", "kl", "action_std", "roa_coef", "update_threads")
         row.update({(k if k in plain else f"Loss/{k}"): v for k, v in losses.items()})
         self._logger.log(row)
         if self.cfg.runner.print_progress:

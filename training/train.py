@@ -9,11 +9,12 @@ embeds the resolved config, so `simulate --policy RUN_DIR/last.pt` needs no othe
 """
 import os
 
-# Idle OpenMP threads sleep instead of spinning: with spinning, a learner thread descheduled by
-# another process on these 2 cores turned 0.2 s PPO updates into 3-10 s ones. Sleeping threads
-# cost a wake-up per op instead (2 threads: 0.33 s per update against 0.27 s on 1), so the
-# teacher config runs the learner on 1 thread (runner.torch_threads).
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# Idle OpenMP threads spin briefly, then sleep. The teacher's PPO update on 2 threads, alone on
+# this machine: 0.27 s with GOMP_SPINCOUNT 30000 or libgomp's default 300000, 0.58 s with
+# OMP_WAIT_POLICY=PASSIVE (a wake-up per op); 0.39 s on 1 thread. Beside a busy process 2
+# threads take 0.83 s (PASSIVE), 2.4 s (30000) or 5.0 s (300000), 1 thread 0.40 s: the teacher
+# config lets the runner time 1 and 2 threads and keep the faster (runner.update_threads).
+os.environ.setdefault("GOMP_SPINCOUNT", "30000")
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402

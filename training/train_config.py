@@ -24,6 +24,10 @@ class RunnerConfig:
     # networks are small: on 2 cores shared with env workers, 2 threads ran the toy PPO test
     # 12x slower than 1 (spinning threads contend with the simulator).
     torch_threads: int = 1
+    # Thread counts to time for the PPO update (training/threads.py); the runner keeps the
+    # fastest and goes back to torch_threads after each update. Empty: torch_threads throughout.
+    # More than one choice makes the run timing-dependent (not bit-reproducible on resume).
+    update_threads: list[int] = field(default_factory=list)
 
 
 @dataclass

@@ -50,6 +50,11 @@ teacher:
     # is woken for every op); with spinning threads 0.17 s alone but 4.8 s beside a busy
     # process. /tmp/runcopy A/B from iteration 18580: 1800-1900 -> 2100-2400 samples/s.
     torch_threads: 1
+    # From iteration 26156 the update runs on whichever of 1 and 2 threads is faster, timed as
+    # it runs (training/threads.py): 2 while the machine is otherwise idle (the workers wait
+    # during the update), 1 beside a busy process. Standalone timing of this update (iteration
+    # 25661, training paused): 0.39 s on 1 thread, 0.27 s on 2.
+    update_threads: [1, 2]
   policy:
     # Half of EP's widths: on one CPU core the PPO update of [512, 256, 128] networks cost as
     # much wall time per sample as the simulation (0.4-0.6 s per 960-sample iteration).

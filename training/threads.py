@@ -1,0 +1,68 @@
+"""The learner's torch thread count for the PPO update, picked by timing it.
+
+On this 2-core machine the update is compute-bound and the rollout workers wait while it runs, so
+2 threads do it ~1.45x faster than 1 (0.27 s against 0.39 s per iteration of the teacher,
+GOMP_SPINCOUNT=30000) -- but only while the other core is free. Beside one busy process the same
+update took 2.4 s on 2 threads and 0.40 s on 1: every parallel op waits for the descheduled
+thread. Which is faster therefore changes with whatever else runs on the machine, and
+`UpdateThreads` follows it by timing:
+
+- every choice is tried once, then the fastest is kept;
+- when the kept choice's update gets slower than `slack` x another's last time, that one is
+  taken (a busy neighbour appeared);
+- every `probe_every` updates the fastest other choice is tried once; a probe that loses
+  doubles the interval (up to `max_probe_every`), one that wins resets it.
+
+The thread count changes the order of float reductions in torch's kernels, so a run that uses
+more than one choice is not bit-reproducible (resume exactly needs a single choice).
+"""
+from __future__ import annotations
+
+
+class UpdateThreads:
+    """`next()` -> the thread count for this update; `record(threads, seconds)` after it."""
+
+    def __init__(self, choices, *, probe_every: int = 50, max_probe_every: int = 400,
+                 slack: float = 1.25):
+        choices = [int(c) for c in choices]
+        if not choices or min(choices) < 1 or len(set(choices)) != len(choices):
+            raise ValueError(f"update thread choices must be distinct positive counts, got "
+                             f"{choices}")
+        self.choices = choices
+        self.current = choices[0]
+        self.last: dict[int, float] = {}  # threads -> seconds of its latest update
+        self.base_interval = self.interval = int(probe_every)
+        self.max_interval = int(max_probe_every)
+        self.slack = float(slack)
+        self.since_probe = 0
+
+    def _others(self) -> list[int]:
+        return [c for c in self.choices if c != self.current]
+
+    def next(self) -> int:
+        untried = [c for c in self.choices if c not in self.last]
+        if untried:
+            return untried[0]
+        if self.since_probe >= self.interval and self._others():
+            return min(self._others(), key=self.last.__getitem__)
+        return self.current
+
+    def record(self, threads: int, seconds: float) -> None:
+        self.last[threads] = float(seconds)
+        if len(self.last) < len(self.choices):  # still trying each once
+            return
+        if threads != self.current:  # a first try or a probe
+            if seconds < self.last[self.current]:
+                self.current = threads
+                self.interval = self.base_interval
+            elif len(self.last) == len(self.choices) and self.since_probe >= self.interval:
+                self.interval = min(2 * self.interval, self.max_interval)
+            self.since_probe = 0
+            return
+        self.since_probe += 1
+        others = self._others()
+        if others:
+            best = min(others, key=self.last.__getitem__)
+            if seconds > self.slack * self.last[best]:  # the kept choice got slow
+                self.current = best
+                self.since_probe = 0
