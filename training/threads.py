@@ -8,8 +8,10 @@ thread. Which is faster therefore changes with whatever else runs on the machine
 `UpdateThreads` follows it by timing:
 
 - every choice is tried once, then the fastest is kept;
-- when the kept choice's update gets slower than `slack` x another's last time, that one is
-  taken (a busy neighbour appeared);
+- when the kept choice's update is slower than `slack` x another's last time `patience` times in
+  a row, that one is taken (a busy neighbour appeared; one slow update alone is noise: a
+  2-thread update that a short command beside it slowed once would otherwise cost the
+  faster choice until the next probe);
 - every `probe_every` updates the fastest other choice is tried once; a probe that loses
   doubles the interval (up to `max_probe_every`), one that wins resets it.
 
@@ -23,7 +25,7 @@ class UpdateThreads:
     """`next()` -> the thread count for this update; `record(threads, seconds)` after it."""
 
     def __init__(self, choices, *, probe_every: int = 50, max_probe_every: int = 400,
-                 slack: float = 1.25):
+                 slack: float = 1.25, patience: int = 2):
         choices = [int(c) for c in choices]
         if not choices or min(choices) < 1 or len(set(choices)) != len(choices):
             raise ValueError(f"update thread choices must be distinct positive counts, got "
@@ -34,6 +36,8 @@ class UpdateThreads:
         self.base_interval = self.interval = int(probe_every)
         self.max_interval = int(max_probe_every)
         self.slack = float(slack)
+        self.patience = int(patience)
+        self.slow = 0  # consecutive updates of the kept choice over slack x another's time
         self.since_probe = 0
 
     def _others(self) -> list[int]:
@@ -53,9 +57,9 @@ class UpdateThreads:
             return
         if threads != self.current:  # a first try or a probe
             if seconds < self.last[self.current]:
-                self.current = threads
+                self.current, self.slow = threads, 0
                 self.interval = self.base_interval
-            elif len(self.last) == len(self.choices) and self.since_probe >= self.interval:
+            elif self.since_probe >= self.interval:  # a probe that lost
                 self.interval = min(2 * self.interval, self.max_interval)
             self.since_probe = 0
             return
@@ -63,6 +67,7 @@ class UpdateThreads:
         others = self._others()
         if others:
             best = min(others, key=self.last.__getitem__)
-            if seconds > self.slack * self.last[best]:  # the kept choice got slow
-                self.current = best
+            self.slow = self.slow + 1 if seconds > self.slack * self.last[best] else 0
+            if self.slow >= self.patience:  # the kept choice got slow
+                self.current, self.slow = best, 0
                 self.since_probe = 0

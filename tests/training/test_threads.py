@@ -29,12 +29,19 @@ def test_leaves_a_choice_that_got_slow_and_backs_off_probing():
     assert c.current == 2
     busy = {1: 0.40, 2: 2.4}  # a busy process beside the learner
     used = run(c, busy.__getitem__, 200)
-    assert used[0] == 2 and used[1] == 1  # one slow update, then back to 1 thread
+    assert used[:3] == [2, 2, 1]  # two slow updates, then back to 1 thread
     assert c.current == 1
-    assert used[1:].count(2) <= 6  # probes of 2 threads, ever rarer
+    assert used[2:].count(2) <= 6  # probes of 2 threads, ever rarer
     assert c.interval == 40
     used = run(c, {1: 0.39, 2: 0.27}.__getitem__, 45)  # the neighbour is gone
     assert c.current == 2 and c.interval == 10
+
+
+def test_one_slow_update_is_noise():
+    c = UpdateThreads([1, 2], probe_every=10)
+    run(c, {1: 0.39, 2: 0.27}.__getitem__, 5)
+    c.record(2, 1.0)  # a command beside the learner slowed one update
+    assert run(c, {1: 0.39, 2: 0.27}.__getitem__, 3) == [2, 2, 2]
 
 
 def test_single_choice_and_bad_choices():
