@@ -27,7 +27,8 @@ from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import apex_scan, sample_maps, scan_points, terrain_scan
-from leeps_drake.terrain.curriculum import TerrainCurriculum, traversed_fraction
+from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum,
+                                           traversed_fraction)
 from leeps_drake.terrain.generators import make_tile
 from leeps_drake.terrain.heightmap import FLOOR_Z
 
@@ -66,6 +67,7 @@ class LeepsEnv:
             config.curriculum.kinds, config.curriculum.num_levels,
             config.curriculum.max_init_level,
             np.random.default_rng([config.seed, int(self.env_ids[0]), 1]), num_envs=n,
+            thresholds=CurriculumThresholds(promote_failed=config.curriculum.promote_failed),
             weights=config.curriculum.weights())
         self._scan_pts, self._apex_pts = scan_points(config.scan)
         H = config.history_length

@@ -60,6 +60,9 @@ class CurriculumConfig:
     kind_weights: dict[str, float] = field(default_factory=dict)
     # >= 0: every tile at this difficulty and no level changes (evaluation); < 0: curriculum.
     eval_difficulty: float = -1.0
+    # An episode that terminated early (a fall, trunk contact, ...) after traversing > 60 % of
+    # the course: True promotes it (legged_gym), False demotes it (terrain/curriculum.py).
+    promote_failed: bool = True
 
     def validate(self):
         # An unknown kind would otherwise surface only when an env of that block first resets

@@ -8,8 +8,10 @@ and moves between levels at each reset:
 * otherwise demoted one level if it *failed*. The paper does not define failure; here it is
   "terminated early (fall, base contact, ...) or traversed less than ``fail_fraction``" (0.5:
   on every single-obstacle tile the obstacle starts before half way, so a robot stuck in front of
-  it is demoted, and one that fell after passing 60 % is still promoted, as legged_gym
-  demotes only when not promoted);
+  it is demoted). By default one that fell after passing 60 % is still promoted, as legged_gym
+  demotes only when not promoted; with ``promote_failed=False`` an early termination is never a
+  promotion (it demotes), so a robot that tumbles down the far side of the stairs does not
+  climb the levels;
 * levels clamp at 0; a robot promoted past the top level goes to a uniformly random level
   (legged_gym's rule, which keeps the top level from absorbing every robot).
 
@@ -33,6 +35,7 @@ from leeps_drake.terrain.tile import Tile
 class CurriculumThresholds:
     promote_fraction: float = 0.6  # [-] promote when traversed fraction > this (paper)
     fail_fraction: float = 0.5  # [-] traversed fraction < this counts as a failure
+    promote_failed: bool = True  # an early termination past promote_fraction still promotes
 
 
 class TerrainCurriculum:
@@ -78,9 +81,11 @@ class TerrainCurriculum:
         """
         env_ids = np.asarray(env_ids, dtype=np.intp)
         frac = np.asarray(traversed_fraction, dtype=float)
+        failed = np.asarray(failed, dtype=bool)
         promote = frac > self.thresholds.promote_fraction
-        demote = ~promote & (np.asarray(failed, dtype=bool)
-                             | (frac < self.thresholds.fail_fraction))
+        if not self.thresholds.promote_failed:
+            promote &= ~failed
+        demote = ~promote & (failed | (frac < self.thresholds.fail_fraction))
         new = self.levels[env_ids] + promote.astype(int) - demote.astype(int)
         past_top = new >= self.num_levels
         new[past_top] = self._rng.integers(0, self.num_levels, size=int(past_top.sum()))

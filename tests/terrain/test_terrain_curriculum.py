@@ -48,6 +48,14 @@ def test_demote_on_failure_and_on_low_progress_but_not_below_zero():
     assert list(c.levels) == [2, 2, 2, 0, 4, 3]
 
 
+def test_a_late_fall_demotes_when_failures_do_not_promote():
+    c = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=3,
+                          thresholds=CurriculumThresholds(promote_failed=False))
+    c.levels[:] = 5
+    c.update([0, 1, 2], [0.9, 0.9, 0.55], [True, False, False])
+    assert list(c.levels) == [4, 6, 5]  # fell past 60 %; time-out past 60 %; neither
+
+
 def test_thresholds_are_configurable():
     c = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=3,
                           thresholds=CurriculumThresholds(promote_fraction=0.9,

@@ -41,6 +41,12 @@ env:
     kind_weights: {flat: 0.5, stairs: 2.0}
     num_levels: 10
     max_init_level: 0
+    # From iteration 26455 a fall past 60 % of the course demotes instead of promoting. Stairs
+    # at d = 0.5 (iteration 26360, 16 episodes): success 0.31, 50% of episodes ended by tilt,
+    # 5 of those 8 on the descent (x = 4.2-4.9 m of a 6.2 m course, at 1.5-2.0 m/s); each of
+    # them was a promotion, and the stairs level (5.8 mean) sat above the skill (training
+    # success at its level 0.23).
+    promote_failed: false
 teacher:
   runner:
     save_every: 20
