@@ -125,6 +125,7 @@ teacher:
     tensorboard: true
     print_progress: true
     torch_threads: 1
+    update_threads: [1, 2]
   policy:
     state_groups: [proprio, priv]
     priv_group: priv
