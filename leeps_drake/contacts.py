@@ -74,13 +74,15 @@ def step_start_pose(q_full: np.ndarray, v_full: np.ndarray, q_index: np.ndarray,
 
 
 def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.ndarray,
-                                 v_index: np.ndarray, out: np.ndarray | None = None):
+                                 v_index: np.ndarray, out: np.ndarray | None = None,
+                                 foot_b: np.ndarray | None = None):
     """Foot forces (N, 4, 3) [N] (world) and a residual (N,) [N] from generalized contact forces.
 
     tau: (N, 18) the robot's generalized contact forces of a physics step; R (N, 3, 3) R_WB and
     q_joints (N, 12) (policy order) at the start of that step; v_index: the joints' indices in
-    v, policy order. residual: max(|linear residual| [N], |angular residual| [N*m] /
-    MOMENT_ARM); small only if the feet alone explain tau (NaN if the input is not finite).
+    v, policy order; foot_b: foot_positions_base(q_joints) if the caller has it. residual:
+    max(|linear residual| [N], |angular residual| [N*m] / MOMENT_ARM); small only if the feet
+    alone explain tau (NaN if the input is not finite).
     """
     n = len(tau)
     finite = np.isfinite(tau.sum() + R.sum() + q_joints.sum())  # one check in the common case
@@ -89,19 +91,24 @@ def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.nd
                 & np.isfinite(q_joints).all(axis=1))
         tau, R, q_joints = tau.copy(), R.copy(), q_joints.copy()
         tau[bad], R[bad], q_joints[bad] = 0.0, np.eye(3), -1.5
-    offset_b = np.broadcast_to((-FOOT_RADIUS * R[:, 2, :])[:, None, :], (n, 4, 3))
+        foot_b = None
+    offset_b = (-FOOT_RADIUS * R[:, 2, :])[:, None, :]  # (N, 1, 3): world -z in the base frame
     J = leg_jacobians(q_joints, offset_b)
     tau_leg = tau[:, v_index].reshape(n, 4, 3, 1)
     f_b = np.linalg.solve(np.swapaxes(J, -1, -2), tau_leg)[..., 0]
     if out is None:
         out = np.empty((n, 4, 3))
     np.einsum("nij,nkj->nki", R, f_b, out=out)
-    r_w = np.einsum("nij,nkj->nki", R, foot_positions_base(q_joints) + offset_b)
     lin = tau[:, 3:6] - np.add.reduce(out, axis=1)
-    rx, ry, rz = r_w[..., 0], r_w[..., 1], r_w[..., 2]  # sum of r x f (np.cross is slow)
-    fx, fy, fz = out[..., 0], out[..., 1], out[..., 2]
-    ang = tau[:, 0:3] - np.stack([(ry * fz - rz * fy).sum(axis=1), (rz * fx - rx * fz).sum(axis=1),
-                                  (rx * fy - ry * fx).sum(axis=1)], axis=1)
+    # Moments about the base origin in the base frame (sum r_b x f_b), then to the world.
+    r_b = (foot_positions_base(q_joints) if foot_b is None else foot_b) + offset_b
+    rx, ry, rz = r_b[..., 0], r_b[..., 1], r_b[..., 2]  # np.cross is slow
+    fx, fy, fz = f_b[..., 0], f_b[..., 1], f_b[..., 2]
+    m_b = np.empty((n, 3))
+    np.add.reduce(ry * fz - rz * fy, axis=1, out=m_b[:, 0])
+    np.add.reduce(rz * fx - rx * fz, axis=1, out=m_b[:, 1])
+    np.add.reduce(rx * fy - ry * fx, axis=1, out=m_b[:, 2])
+    ang = tau[:, 0:3] - np.einsum("nij,nj->ni", R, m_b)
     residual = np.maximum(norm(lin, axis=1), norm(ang, axis=1) / MOMENT_ARM)
     if not finite:
         residual[bad] = np.nan

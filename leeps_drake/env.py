@@ -26,7 +26,8 @@ from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import joint_targets
-from leeps_drake.systems.scan_dots import apex_scan, sample_maps, scan_points, terrain_scan
+from leeps_drake.systems.scan_dots import (apex_scan, sample_maps, scan_index, scan_points,
+                                           terrain_scan)
 from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum,
                                            traversed_fraction)
 from leeps_drake.terrain.generators import make_tile
@@ -70,6 +71,7 @@ class LeepsEnv:
             thresholds=CurriculumThresholds(promote_failed=config.curriculum.promote_failed),
             weights=config.curriculum.weights())
         self._scan_pts, self._apex_pts = scan_points(config.scan)
+        self._scan_apex_pts = np.concatenate([self._scan_pts, self._apex_pts])
         H = config.history_length
         self.obs_sizes = self.observation_sizes(config)
         f32 = np.float32
@@ -100,6 +102,7 @@ class LeepsEnv:
         self._qv = np.zeros((n, NQ + NV))  # one row copy per env-step; q_full, v_full are views
         self.q_full, self.v_full = self._qv[:, :NQ], self._qv[:, NQ:]
         self._q_start = np.zeros((n, NQ))  # q at the start of the step (contact kinematics)
+        self._kin_q = np.full((n, NQ), np.nan)  # the q that _base's cached kinematics are of
         self._tau_contact = np.zeros((n, NV))
         self.exact_contact_reads = 0  # env-steps whose contacts came from ContactResults
         self.goal = np.zeros((n, 3))
@@ -175,7 +178,7 @@ class LeepsEnv:
             infos["log"] = self.curriculum_log()
             self._reset_envs(ended)
         t4 = time.perf_counter()
-        self._observe(done, reuse_base=len(ended) == 0)
+        self._observe(done)
         t5 = time.perf_counter()
         tm = self.timing
         tm["physics"] += t1 - t0
@@ -192,15 +195,19 @@ class LeepsEnv:
         if self.cfg.exact_contacts:
             exact = range(self.num_envs)
         else:
+            foot_b = None
             if self._substeps == 1:
-                R = obs_mod.quat_to_matrix(self._q_start[:, 0:4])
                 q_j = self._q_start[:, self._qi]
+                if np.array_equal(self._kin_q, self._q_start):  # computed for this state
+                    R, foot_b = self._R, self._foot_b
+                else:
+                    R = obs_mod.quat_to_matrix(self._q_start[:, 0:4])
             else:
                 R, q_j = step_start_pose(self.q_full, self.v_full, self._qi, self._vi,
                                          self.cfg.scene.physics.time_step)
             try:
                 _, residual = foot_forces_from_generalized(self._tau_contact, R, q_j, self._vi,
-                                                           out=self.foot_force)
+                                                           out=self.foot_force, foot_b=foot_b)
             except np.linalg.LinAlgError:  # a singular leg Jacobian (a straight knee)
                 residual = np.full(self.num_envs, np.nan)
             self.body_contact[:] = False
@@ -214,11 +221,17 @@ class LeepsEnv:
         self.exact_contact_reads += len(exact)
 
     def _base(self, reuse: bool = False):
-        """(R_WB, p, w_W, v_W) of the current state; reuse=True returns the rotations computed
-        by the last call (the state has not changed since)."""
+        """(R_WB, p, w_W, v_W) of the current state. Unless reuse=True (the state has not
+        changed since the last call), first computes what depends on q alone: self._R (R_WB),
+        self._foot_b (foot centres in the base frame), self._ground_now (the height-map cell
+        under the base), and keeps the q they belong to in self._kin_q (the next step's
+        contact solve reuses them for its start state)."""
         q, v = self.q_full, self.v_full
         if not reuse:
             self._R = obs_mod.quat_to_matrix(q[:, 0:4])
+            self._foot_b = obs_mod.foot_positions_base(q[:, self._qi])
+            self._ground_now = self._ground(q[:, 4:7])
+            self._kin_q[:] = q
         return self._R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
 
     def _ground(self, p: np.ndarray) -> np.ndarray:
@@ -229,8 +242,7 @@ class LeepsEnv:
         cfg = self.cfg
         R, p, omega_w, v_w = self._base()
         q_j, qd_j = self.q_full[:, self._qi], self.v_full[:, self._vi]
-        foot_b = obs_mod.foot_positions_base(q_j)
-        foot_w = np.einsum("nij,nkj->nki", R, foot_b) + p[:, None, :]
+        foot_w = np.einsum("nij,nkj->nki", R, self._foot_b) + p[:, None, :]
         foot_vel = (foot_w - self.foot_pos) / cfg.control_dt
         self.foot_pos[:] = foot_w
         contact = obs_mod.norm(self.foot_force, axis=2) > 1.0
@@ -239,7 +251,7 @@ class LeepsEnv:
         self.contact_time = np.where(contact, self.contact_time + cfg.control_dt, 0.0)
         self.air_time = np.where(contact, 0.0, self.air_time + cfg.control_dt)
         on_edge = sample_maps(self.edge_maps, self.grid, foot_w[..., 0], foot_w[..., 1])
-        ground = self._ground(p)
+        ground = self._ground_now
         roll, pitch = obs_mod.roll_pitch_of(R)
         tc = cfg.termination
         line = self.goal[:, :2] - self.start_xy
@@ -401,12 +413,12 @@ class LeepsEnv:
             self.air_time[i] = cfg.reward_params.min_swing
             self.foot_force[i] = 0.0
         R, p, _, _ = self._base()
-        fb = obs_mod.foot_positions_base(self.q_full[ids][:, self._qi])
-        self.foot_pos[ids] = np.einsum("nij,nkj->nki", R[ids], fb) + p[ids, None, :]
+        self.foot_pos[ids] = np.einsum("nij,nkj->nki", R[ids], self._foot_b[ids]) + p[ids, None, :]
 
-    def _observe(self, reset_mask, reuse_base: bool = False) -> None:
+    def _observe(self, reset_mask) -> None:
         cfg = self.cfg
-        R, p, omega_w, v_w = self._base(reuse=reuse_base)
+        # _evaluate (after the physics) or _reset_envs (after resets) computed the kinematics.
+        R, p, omega_w, v_w = self._base(reuse=True)
         yaw = obs_mod.yaw_of(R)
         q_j, qd_j = self.q_full[:, self._qi], self.v_full[:, self._vi]
         goal_dir, dist = obs_mod.goal_in_yaw_frame(p[:, :2], yaw, self.goal[:, :2])
@@ -414,7 +426,7 @@ class LeepsEnv:
         obs = self.obs
         obs_mod.write_proprio(obs["proprio"], R, omega_w, q_j, qd_j, self.last_action, goal_dir,
                               dist, time_left)
-        ground = self._ground(p)
+        ground = self._ground_now
         contact = obs_mod.norm(self.foot_force, axis=2) > 1.0
         # Base height clipped as the scan dots are, so a ScanDotSensor's dot at the base gives
         # the same value in any Drake diagram (systems/policy.py).
@@ -423,10 +435,12 @@ class LeepsEnv:
                               sc.terrain_max) + sc.terrain_offset
         obs_mod.write_priv(obs["priv"], R, v_w, contact, height, self.goal[:, 2] - p[:, 2])
         sc = cfg.scan
+        index = scan_index(self.height_maps, self.grid, p, yaw, self._scan_apex_pts)
+        P = len(self._scan_pts)
         terrain_scan(self.height_maps, self.grid, p, yaw, self._scan_pts, offset=sc.terrain_offset,
-                     clip=(sc.terrain_min, sc.terrain_max), out=obs["scan"])
-        apex_scan(self.ceiling_maps, self.grid, p, yaw, self._apex_pts, clip=(sc.apex_min, sc.apex_max),
-                  out=obs["apex"])
+                     clip=(sc.terrain_min, sc.terrain_max), out=obs["scan"], index=index[:, :P])
+        apex_scan(self.ceiling_maps, self.grid, p, yaw, self._apex_pts,
+                  clip=(sc.apex_min, sc.apex_max), out=obs["apex"], index=index[:, P:])
         obs_mod.write_factors(obs["factors"], self.added_mass, self.motor_strength, self.friction,
                               self.latency)
         obs_mod.push_history(self._history, obs["proprio"])

@@ -17,6 +17,7 @@ are read too, but Drake 1.51 crashes building a scene with a HalfSpace rotated a
 (e.g. HalfSpace.MakePose) among ~100 anchored boxes; drake_geometry uses a box floor.
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -112,9 +113,10 @@ def scan_xy_world(base_xyz: np.ndarray, base_yaw: np.ndarray,
     return x, y
 
 
-def sample_maps(maps: np.ndarray, grid: GridSpec, x: np.ndarray, y: np.ndarray,
-                out: np.ndarray | None = None) -> np.ndarray:
-    """Nearest-cell values (N, P) of per-env maps (N, nx, ny) (or one shared (nx, ny) map).
+def map_index(grid: GridSpec, x: np.ndarray, y: np.ndarray,
+              num_maps: int | None = None) -> np.ndarray:
+    """Flat indices (N, P) of the nearest cells of points x, y (N, P): into a stack of num_maps
+    per-env (nx, ny) maps flattened (row n into map n), or into one map (num_maps None).
 
     Off-grid points clamp to the edge cell, as heightmap.sample_nearest does.
     """
@@ -124,30 +126,58 @@ def sample_maps(maps: np.ndarray, grid: GridSpec, x: np.ndarray, y: np.ndarray,
     _clip(j, 0, grid.ny - 1, out=j)
     flat = i * grid.ny
     flat += j
-    if maps.ndim == 3:
-        flat += (grid.nx * grid.ny) * np.arange(len(maps))[:, None]
-    return np.take(maps.reshape(-1), flat.astype(np.intp), out=out)
+    if num_maps is not None:
+        flat += _map_offsets(num_maps, grid.nx * grid.ny)
+    return flat.astype(np.intp)
+
+
+@functools.lru_cache(maxsize=16)
+def _map_offsets(num_maps: int, cells: int) -> np.ndarray:
+    """(num_maps, 1) start of each map in the flattened stack (float, read-only)."""
+    offsets = (cells * np.arange(num_maps, dtype=float))[:, None]
+    offsets.flags.writeable = False
+    return offsets
+
+
+def sample_maps(maps: np.ndarray, grid: GridSpec, x: np.ndarray, y: np.ndarray,
+                out: np.ndarray | None = None) -> np.ndarray:
+    """Nearest-cell values (N, P) of per-env maps (N, nx, ny) (or one shared (nx, ny) map)."""
+    index = map_index(grid, x, y, len(maps) if maps.ndim == 3 else None)
+    return np.take(maps.reshape(-1), index, out=out)
+
+
+def scan_index(maps: np.ndarray, grid: GridSpec, base_xyz: np.ndarray, base_yaw: np.ndarray,
+               points: np.ndarray) -> np.ndarray:
+    """map_index of yaw-frame points (P, 2) around N bases, for maps shaped like `maps`; the
+    training env computes it once for the terrain and apex points together."""
+    base_xyz = np.asarray(base_xyz, dtype=float).reshape(-1, 3)
+    x, y = scan_xy_world(base_xyz, np.asarray(base_yaw, dtype=float).reshape(-1), points)
+    return map_index(grid, x, y, len(maps) if maps.ndim == 3 else None)
 
 
 def terrain_scan(height_maps: np.ndarray, grid: GridSpec, base_xyz: np.ndarray,
                  base_yaw: np.ndarray, points: np.ndarray, *, offset: float = 0.0,
-                 clip: tuple[float, float] = (-1.0, 1.0),
-                 out: np.ndarray | None = None) -> np.ndarray:
-    """(N, P) clip(base_z - offset - h(p), *clip) for N envs, each on its own (nx, ny) map."""
+                 clip: tuple[float, float] = (-1.0, 1.0), out: np.ndarray | None = None,
+                 index: np.ndarray | None = None) -> np.ndarray:
+    """(N, P) clip(base_z - offset - h(p), *clip) for N envs, each on its own (nx, ny) map.
+    index: the points' scan_index, if the caller has it."""
     base_xyz = np.asarray(base_xyz, dtype=float).reshape(-1, 3)
-    x, y = scan_xy_world(base_xyz, np.asarray(base_yaw, dtype=float).reshape(-1), points)
-    h = sample_maps(height_maps, grid, x, y, out=out)
+    if index is None:
+        index = scan_index(height_maps, grid, base_xyz, base_yaw, points)
+    h = np.take(height_maps.reshape(-1), index, out=out)
     np.subtract(base_xyz[:, 2:3] - offset, h, out=h)
     return _clip(h, clip[0], clip[1], out=h)
 
 
 def apex_scan(ceiling_maps: np.ndarray, grid: GridSpec, base_xyz: np.ndarray,
               base_yaw: np.ndarray, points: np.ndarray, *, clip: tuple[float, float] = (-1.0, 1.0),
-              out: np.ndarray | None = None) -> np.ndarray:
-    """(N, Q) clip(ceiling(p) - base_z, *clip); open sky (+inf) reads clip[1]."""
+              out: np.ndarray | None = None, index: np.ndarray | None = None) -> np.ndarray:
+    """(N, Q) clip(ceiling(p) - base_z, *clip); open sky (+inf) reads clip[1]. index: the
+    points' scan_index, if the caller has it."""
     base_xyz = np.asarray(base_xyz, dtype=float).reshape(-1, 3)
-    x, y = scan_xy_world(base_xyz, np.asarray(base_yaw, dtype=float).reshape(-1), points)
-    c = sample_maps(ceiling_maps, grid, x, y, out=out)
+    if index is None:
+        index = scan_index(ceiling_maps, grid, base_xyz, base_yaw, points)
+    c = np.take(ceiling_maps.reshape(-1), index, out=out)
     np.subtract(c, base_xyz[:, 2:3], out=c)
     return _clip(c, clip[0], clip[1], out=c)
 
