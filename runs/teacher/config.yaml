@@ -96,6 +96,7 @@ env:
       flat: 0.5
       stairs: 2.0
     eval_difficulty: -1.0
+    promote_failed: false
   depth_enabled: false
   depth:
     width: 106
