@@ -32,7 +32,8 @@ MOMENT_ARM = 0.1  # [m] the angular residual [N*m] counts as residual / MOMENT_A
 
 def leg_jacobians(q_joints: np.ndarray, offset_b: np.ndarray) -> np.ndarray:
     """(N, 4, 3, 3) d p / d (hip, thigh, calf) in the base frame of the point foot centre +
-    offset_b (N, 4, 3), rigidly attached to the calf; q_joints (N, 12) policy order."""
+    offset_b (N, 4, 3) (or (N, 1, 3), the same for every leg), rigidly attached to the calf;
+    q_joints (N, 12) policy order."""
     q = q_joints.reshape(-1, 4, 3)
     h, t, c = q[..., 0], q[..., 1], q[..., 2]
     L = LINK_LENGTH

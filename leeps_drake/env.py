@@ -222,10 +222,11 @@ class LeepsEnv:
 
     def _base(self, reuse: bool = False):
         """(R_WB, p, w_W, v_W) of the current state. Unless reuse=True (the state has not
-        changed since the last call), first computes what depends on q alone: self._R (R_WB),
+        changed since the last call), first computes what depends on q: self._R (R_WB),
         self._foot_b (foot centres in the base frame), self._ground_now (the height-map cell
-        under the base), and keeps the q they belong to in self._kin_q (the next step's
-        contact solve reuses them for its start state)."""
+        under the base: valid until the maps change, which happens only in _reset_envs before
+        it calls this), and keeps the q they belong to in self._kin_q (the next step's contact
+        solve reuses them for its start state)."""
         q, v = self.q_full, self.v_full
         if not reuse:
             self._R = obs_mod.quat_to_matrix(q[:, 0:4])
@@ -417,8 +418,9 @@ class LeepsEnv:
 
     def _observe(self, reset_mask) -> None:
         cfg = self.cfg
-        # _evaluate (after the physics) or _reset_envs (after resets) computed the kinematics.
-        R, p, omega_w, v_w = self._base(reuse=True)
+        # _evaluate (after the physics) or _reset_envs (after resets) computed the kinematics;
+        # recomputed if q changed since (a caller that moved a robot by hand).
+        R, p, omega_w, v_w = self._base(reuse=np.array_equal(self._kin_q, self.q_full))
         yaw = obs_mod.yaw_of(R)
         q_j, qd_j = self.q_full[:, self._qi], self.v_full[:, self._vi]
         goal_dir, dist = obs_mod.goal_in_yaw_frame(p[:, :2], yaw, self.goal[:, :2])
@@ -434,7 +436,6 @@ class LeepsEnv:
         height = obs_mod.clip(p[:, 2] - ground - sc.terrain_offset, sc.terrain_min,
                               sc.terrain_max) + sc.terrain_offset
         obs_mod.write_priv(obs["priv"], R, v_w, contact, height, self.goal[:, 2] - p[:, 2])
-        sc = cfg.scan
         index = scan_index(self.height_maps, self.grid, p, yaw, self._scan_apex_pts)
         P = len(self._scan_pts)
         terrain_scan(self.height_maps, self.grid, p, yaw, self._scan_pts, offset=sc.terrain_offset,

@@ -47,9 +47,9 @@ class _WaitForResetEnv(LeepsEnv):
         if not self._stepping:
             super()._reset_envs(ids)
 
-    def _observe(self, reset_mask, **kwargs) -> None:
+    def _observe(self, reset_mask) -> None:
         # In step, nothing was reset: keep the history of the finished episode.
-        super()._observe(np.zeros_like(reset_mask) if self._stepping else reset_mask, **kwargs)
+        super()._observe(np.zeros_like(reset_mask) if self._stepping else reset_mask)
 
 
 def _group_bounds(config: EnvConfig, group: str, size: int) -> tuple[np.ndarray, np.ndarray]:

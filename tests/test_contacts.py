@@ -5,7 +5,7 @@ import pytest
 
 from leeps_drake.contacts import foot_forces_from_generalized, leg_jacobians
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
-from leeps_drake.observations import foot_positions_base
+from leeps_drake.observations import foot_positions_base, quat_to_matrix
 from leeps_drake.robot import DEFAULT_Q
 from tests.test_env import place_base
 
@@ -43,28 +43,50 @@ def test_leg_jacobians_match_finite_differences_of_a_point_on_the_calf():
         np.testing.assert_allclose(J[..., k], fd, atol=1e-8)
 
 
-def test_a_known_foot_force_is_recovered_and_an_unexplained_wrench_is_flagged():
-    rng = np.random.default_rng(1)
+V_INDEX = np.arange(6, 18)
+
+
+def feet_only_case(seed: int, rotated: bool):
+    """(q, R, world foot forces, tau): tau is what the plant reports when only the feet, each
+    at the bottom of its sphere, carry those forces."""
+    rng = np.random.default_rng(seed)
     q = DEFAULT_Q + rng.uniform(-0.3, 0.3, size=(3, 12))
-    R = np.repeat(np.eye(3)[None], 3, axis=0)
-    f = rng.normal(0.0, 30.0, size=(3, 4, 3))
-    offset = np.broadcast_to([0.0, 0.0, -0.02], (3, 4, 3))
+    R = quat_to_matrix(rng.normal(size=(3, 4))) if rotated else np.repeat(np.eye(3)[None], 3, 0)
+    f_w = rng.normal(0.0, 30.0, size=(3, 4, 3))
+    offset = (-0.02 * R[:, 2, :])[:, None, :]  # world -z in the base frame
     J = leg_jacobians(q, offset)
     tau = np.zeros((3, 18))
-    tau[:, 6:] = np.einsum("nlij,nli->nlj", J, f).reshape(3, 12)
-    r = foot_positions_base(q) + offset
-    tau[:, 3:6] = f.sum(axis=1)
-    tau[:, 0:3] = np.cross(r, f).sum(axis=1)
-    v_index = np.arange(6, 18)
-    est, residual = foot_forces_from_generalized(tau, R, q, v_index)
+    tau[:, 6:] = np.einsum("nlij,nli->nlj", J, np.einsum("nji,nkj->nki", R, f_w)).reshape(3, 12)
+    r_w = np.einsum("nij,nkj->nki", R, foot_positions_base(q) + offset)
+    tau[:, 3:6] = f_w.sum(axis=1)
+    tau[:, 0:3] = np.cross(r_w, f_w).sum(axis=1)
+    return q, R, f_w, tau
+
+
+def test_a_known_foot_force_is_recovered_and_an_unexplained_wrench_is_flagged():
+    q, R, f, tau = feet_only_case(1, rotated=False)
+    est, residual = foot_forces_from_generalized(tau, R, q, V_INDEX)
     np.testing.assert_allclose(est, f, atol=1e-9)
     assert np.all(residual < 1e-9)
     tau[1, 5] += 5.0  # 5 N more than the feet carry: something else touches
-    _, residual = foot_forces_from_generalized(tau, R, q, v_index)
+    _, residual = foot_forces_from_generalized(tau, R, q, V_INDEX)
     assert residual[1] == pytest.approx(5.0) and residual[0] < 1e-9
     tau[2, 0] = np.nan
-    _, residual = foot_forces_from_generalized(tau, R, q, v_index)
+    _, residual = foot_forces_from_generalized(tau, R, q, V_INDEX)
     assert np.isnan(residual[2])
+
+
+def test_a_tilted_base_and_given_foot_positions_give_the_same_forces():
+    """World-frame forces and moments with a rotated base; passing foot_positions_base
+    (as the env does from its cached kinematics) changes nothing."""
+    q, R, f_w, tau = feet_only_case(2, rotated=True)
+    est, residual = foot_forces_from_generalized(tau, R, q, V_INDEX)
+    np.testing.assert_allclose(est, f_w, atol=1e-9)
+    assert np.all(residual < 1e-9)
+    est2, residual2 = foot_forces_from_generalized(tau, R, q, V_INDEX,
+                                                   foot_b=foot_positions_base(q))
+    np.testing.assert_array_equal(est2, est)
+    np.testing.assert_allclose(residual2, residual, atol=1e-12)
 
 
 @pytest.mark.parametrize("time_step", [0.02, 0.01])

@@ -1,5 +1,7 @@
 """The batched LeepsEnv (env.py) on small flat configs: determinism, layouts, episode ends,
 rewards read from the simulated state, the curriculum, process workers and config errors."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -220,6 +222,43 @@ def test_traversal_past_60_percent_promotes_the_terrain_level():
     assert ep["traversed"] == pytest.approx((0.75 + 1.0) / 3, abs=0.03)
     assert env.tiles[0].difficulty == pytest.approx(1 / 9)  # a new tile at the new level
     assert env.tiles[2].difficulty == 0.0
+
+
+def test_a_fall_past_60_percent_demotes_when_failures_do_not_promote():
+    for promote_failed, level in ((True, 3), (False, 1)):
+        cfg = dataclasses.replace(small_config(), curriculum=CurriculumConfig(
+            kinds=["flat"], promote_failed=promote_failed))
+        env = LeepsEnv(cfg)
+        env.reset()
+        env.curriculum.levels[0] = 2
+        line = env.goal[0, :2] - env.start_xy[0]
+        place_base(env, 0, env.start_xy[0] + 0.75 * line, z=0.3,
+                   quat_wxyz=[0.0, 1.0, 0.0, 0.0])  # 75 % of the course, upside down
+        _, _, done, infos = env.step(np.zeros((2, 12)))
+        assert done[0] and not infos["time_outs"][0]
+        assert env.curriculum.levels[0] == level
+
+
+def test_scans_on_overhangs_match_the_scan_functions():
+    """The env samples the terrain and apex scans with one shared index (tunnel: both vary)."""
+    from leeps_drake.observations import yaw_of
+    from leeps_drake.systems.scan_dots import apex_scan, terrain_scan
+    env = LeepsEnv(small_config(num_envs=2, kinds=("tunnel", "stairs")))
+    env.reset()
+    line = env.goal[:, :2] - env.start_xy
+    for i in range(2):
+        place_base(env, i, env.start_xy[i] + 0.4 * line[i], yaw=0.3)
+    obs = env.step(np.zeros((2, 12)))[0]
+    sc = env.cfg.scan
+    p, yaw = env.q_full[:, 4:7], yaw_of(env._R)
+    scan = terrain_scan(env.height_maps, env.grid, p, yaw, env._scan_pts,
+                        offset=sc.terrain_offset, clip=(sc.terrain_min, sc.terrain_max))
+    apex = apex_scan(env.ceiling_maps, env.grid, p, yaw, env._apex_pts,
+                     clip=(sc.apex_min, sc.apex_max))
+    np.testing.assert_array_equal(obs["scan"], scan.astype(np.float32))
+    np.testing.assert_array_equal(obs["apex"], apex.astype(np.float32))
+    assert np.ptp(obs["scan"][1]) > 0.1  # stairs ahead
+    assert obs["apex"][0].min() < sc.apex_max  # the tunnel roof
 
 
 def test_process_workers_match_in_process_envs():

@@ -208,11 +208,13 @@ class OnPolicyRunner:
                 threads = self._update_threads.next()
                 torch.set_num_threads(threads)
             collected = time.perf_counter()
-            losses = self.ppo.update(self.storage, self.iteration)
+            try:
+                losses = self.ppo.update(self.storage, self.iteration)
+            finally:
+                torch.set_num_threads(self._threads)
             done = time.perf_counter()
             if self._update_threads is not None:
                 self._update_threads.record(threads, done - collected)
-                torch.set_num_threads(self._threads)
             losses["update_threads"] = threads
             self.total_samples += steps
             self.wall_time += done - start

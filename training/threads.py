@@ -1,10 +1,11 @@
 """The learner's torch thread count for the PPO update, picked by timing it.
 
 On this 2-core machine the update is compute-bound and the rollout workers wait while it runs, so
-2 threads do it ~1.45x faster than 1 (0.27 s against 0.39 s per iteration of the teacher,
-GOMP_SPINCOUNT=30000) -- but only while the other core is free. Beside one busy process the same
-update took 2.4 s on 2 threads and 0.40 s on 1: every parallel op waits for the descheduled
-thread. Which is faster therefore changes with whatever else runs on the machine, and
+2 threads do it faster than 1 -- but only while the other core is free. The teacher's update
+(GOMP_SPINCOUNT=30000): standalone on synthetic rollouts 0.27 s on 2 threads against 0.39 s on 1,
+in the run 0.18-0.23 s against 0.27-0.30 s. Beside one busy process the standalone update took
+2.4 s on 2 threads and 0.40 s on 1 (every parallel op waits for the descheduled thread); probes
+in the run that met a busy neighbour took up to 7.8 s. Which is faster therefore changes with whatever else runs on the machine, and
 `UpdateThreads` follows it by timing:
 
 - every choice is tried once, then the fastest is kept;
@@ -30,6 +31,10 @@ class UpdateThreads:
         if not choices or min(choices) < 1 or len(set(choices)) != len(choices):
             raise ValueError(f"update thread choices must be distinct positive counts, got "
                              f"{choices}")
+        if not 1 <= probe_every <= max_probe_every or slack < 1.0 or patience < 1:
+            raise ValueError(f"UpdateThreads needs 1 <= probe_every <= max_probe_every, "
+                             f"slack >= 1 and patience >= 1; got {probe_every}, "
+                             f"{max_probe_every}, {slack}, {patience}")
         self.choices = choices
         self.current = choices[0]
         self.last: dict[int, float] = {}  # threads -> seconds of its latest update
@@ -52,10 +57,15 @@ class UpdateThreads:
         return self.current
 
     def record(self, threads: int, seconds: float) -> None:
+        first_round = len(self.last) < len(self.choices)
         self.last[threads] = float(seconds)
         if len(self.last) < len(self.choices):  # still trying each once
             return
-        if threads != self.current:  # a first try or a probe
+        if first_round:  # every choice tried once: keep the fastest
+            self.current = min(self.choices, key=self.last.__getitem__)
+            self.since_probe = 0
+            return
+        if threads != self.current:  # a probe
             if seconds < self.last[self.current]:
                 self.current, self.slow = threads, 0
                 self.interval = self.base_interval

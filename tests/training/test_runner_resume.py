@@ -10,11 +10,12 @@ from training.toy_env import ToyEnvConfig, ToyPointMassEnv, toy_teacher_config
 ENV = ToyEnvConfig(num_envs=8, episode_length=12, history_length=3, with_factors=True, seed=5)
 
 
-def make_runner(run_dir, extra=None):
+def make_runner(run_dir, extra=None, update_threads=()):
     # Estimated priv and ROA on, adaptation every 3 iterations: every state path is exercised.
     cfg = toy_teacher_config(ENV, num_steps_per_env=8, adaptation_update_every=3,
                              use_estimated_priv=True, hidden=16, save_every=2)
     cfg.runner.print_progress = False
+    cfg.runner.update_threads = list(update_threads)
     return OnPolicyRunner(ToyPointMassEnv(ENV), cfg, run_dir, extra_state=extra)
 
 
@@ -77,3 +78,24 @@ def test_stop_request_ends_after_the_iteration_and_saves(tmp_path):
     resumed, _ = OnPolicyRunner.from_checkpoint(ToyPointMassEnv(ENV), tmp_path / "last.pt",
                                                 tmp_path)
     assert resumed.iteration == 3
+
+
+def test_timed_update_threads_are_logged_and_restored(tmp_path):
+    """runner.update_threads: each choice runs once, the count is logged per iteration, and
+    torch is back on torch_threads after every update (also when the update raises)."""
+    runner = make_runner(tmp_path, update_threads=[1, 2])
+    seen = []
+    update = runner.ppo.update
+
+    def spy(storage, iteration):
+        seen.append(torch.get_num_threads())
+        if iteration == 3:
+            raise RuntimeError("boom")
+        return update(storage, iteration)
+    runner.ppo.update = spy
+    with pytest.raises(RuntimeError, match="boom"):
+        runner.learn(5)
+    assert seen[:2] == [1, 2] and torch.get_num_threads() == 1
+    with open(tmp_path / "progress.csv") as f:
+        logged = [row["update_threads"] for row in csv.DictReader(f)]
+    assert logged[:2] == ["1", "2"] and len(logged) == 3

@@ -44,9 +44,19 @@ def test_one_slow_update_is_noise():
     assert run(c, {1: 0.39, 2: 0.27}.__getitem__, 3) == [2, 2, 2]
 
 
+def test_three_choices_keep_the_fastest():
+    c = UpdateThreads([1, 2, 4], probe_every=10)
+    used = run(c, {1: 0.4, 2: 0.2, 4: 0.3}.__getitem__, 10)
+    assert used[:3] == [1, 2, 4] and set(used[3:]) == {2}
+
+
 def test_single_choice_and_bad_choices():
     c = UpdateThreads([1])
     assert run(c, lambda t: 1.0, 5) == [1] * 5
     for bad in ([], [0, 1], [2, 2]):
         with pytest.raises(ValueError, match="update thread choices"):
             UpdateThreads(bad)
+    for kwargs in ({"probe_every": 0}, {"probe_every": 50, "max_probe_every": 10},
+                   {"slack": 0.5}, {"patience": 0}):
+        with pytest.raises(ValueError, match="probe_every"):
+            UpdateThreads([1, 2], **kwargs)

@@ -50,16 +50,17 @@ env:
 teacher:
   runner:
     save_every: 20
-    # 1 from iteration 18801. The PPO update on 1 thread: 0.24-0.27 s per iteration, with or
-    # without a busy process beside it. On 2 threads with OMP_WAIT_POLICY=PASSIVE (train.py):
-    # 0.33 s alone, 0.40 s beside a busy process, 0.37-0.43 s in the run (a sleeping thread
-    # is woken for every op); with spinning threads 0.17 s alone but 4.8 s beside a busy
-    # process. /tmp/runcopy A/B from iteration 18580: 1800-1900 -> 2100-2400 samples/s.
+    # The learner's threads outside the PPO update (1 from iteration 18801). History: until
+    # 26156 the update ran on these too; in the run at the time, 1 thread took 0.24-0.27 s per
+    # update with or without a busy process beside it, 2 threads with OMP_WAIT_POLICY=PASSIVE
+    # (train.py then) 0.37-0.43 s, spinning threads 0.17 s alone but 4.8 s beside a busy
+    # process (/tmp/runcopy A/B from iteration 18580: 1800-1900 -> 2100-2400 samples/s).
     torch_threads: 1
     # From iteration 26156 the update runs on whichever of 1 and 2 threads is faster, timed as
-    # it runs (training/threads.py): 2 while the machine is otherwise idle (the workers wait
-    # during the update), 1 beside a busy process. Standalone timing of this update (iteration
-    # 25661, training paused): 0.39 s on 1 thread, 0.27 s on 2.
+    # it runs (training/threads.py; train.py sets GOMP_SPINCOUNT=30000): 2 while the machine is
+    # otherwise idle (the workers wait during the update), 1 beside a busy process. In the run:
+    # 0.27-0.30 s on 1 thread, 0.18-0.23 s on 2; runs/flat_sprint6: median 0.195 s on 2
+    # against 0.265 s on 1 in flat_sprint5.
     update_threads: [1, 2]
   policy:
     # Half of EP's widths: on one CPU core the PPO update of [512, 256, 128] networks cost as
