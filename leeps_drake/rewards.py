@@ -78,8 +78,7 @@ def _far(s: StepData) -> np.ndarray:
 @reward("task")
 def task(s: StepData):
     """Eq. 3: 1/(T - T_task) * 1/(1 + ||x_b - x_b*||) for t > T_task, else 0."""
-    d = norm(s.base_pos[:, :2] - s.goal[:, :2], axis=1)
-    return (s.t > s.task_start) / (s.episode_length - s.task_start) / (1.0 + d)
+    return (s.t > s.task_start) / (s.episode_length - s.task_start) / (1.0 + s.goal_dist)
 
 
 @reward("exploration")
@@ -91,7 +90,7 @@ def exploration(s: StepData):
     after 690k samples our teacher crept at ~0.2 m/s and reached no target.)
     """
     d = s.goal[:, :2] - s.base_pos[:, :2]
-    toward = np.add.reduce(s.base_vel[:, :2] * d, axis=1) / (norm(d, axis=1) + 1e-6)
+    toward = np.add.reduce(s.base_vel[:, :2] * d, axis=1) / (s.goal_dist + 1e-6)
     cap = s.params.exploration_speed_cap
     return np.where(_far(s), clip(toward, -cap, cap) / cap, 1.0)
 

@@ -69,7 +69,7 @@ class UpdateThreads:
             if seconds < self.last[self.current]:
                 self.current, self.slow = threads, 0
                 self.interval = self.base_interval
-            elif self.since_probe >= self.interval:  # a probe that lost
+            else:  # a probe that lost
                 self.interval = min(2 * self.interval, self.max_interval)
             self.since_probe = 0
             return
