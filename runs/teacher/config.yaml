@@ -185,6 +185,7 @@ teacher:
     learning_rate_steps:
     - [3420.0, 0.0002]
     - [12532.0, 0.0001]
+    - [34446.0, 5.0e-05]
     desired_kl: 0.01
     min_learning_rate: 1.0e-05
     max_learning_rate: 0.01

@@ -78,8 +78,12 @@ teacher:
     # 12532 (17M samples): as the action std fell from 0.96 to 0.51 the KL per iteration at
     # 2e-4 rose from 0.019 to 0.032, and stairs and every parkour level had plateaued. The run
     # changed these by hand at those iterations; the steps below replay it from scratch.
+    # 5e-5 from iteration 34446 (59.1M samples): at 1e-4 the KL per iteration had kept rising
+    # as the action std fell (0.019 at std 0.45, 0.048 at 0.25, 0.076 at 0.19), and the
+    # evaluated success at d = 0.5 swung between checkpoints (stairs 0.31, 0.44, 0.19, 0.31 at
+    # 26360, 31422, 33341, 34414).
     learning_rate: 0.0003
-    learning_rate_steps: [[3420, 0.0002], [12532, 0.0001]]
+    learning_rate_steps: [[3420, 0.0002], [12532, 0.0001], [34446, 0.00005]]
     num_mini_batches: 2      # 480-sample minibatches: the update took 0.25 s of 0.72 s with 4
     # 0.01 grew the action std from 1.0 to 1.13 in 490 iterations; at 0.005 it still grew to
     # 1.31 by 3.2M samples while success fell back from 7% to 1%: no entropy bonus (EP skills).
