@@ -54,7 +54,7 @@ env:
     check_contact: -0.5
     collision: -1.0
     dof_error: -0.05
-    exploration: 4.5
+    exploration: 3.6
     feet_contact_forces: -0.005
     feet_edge: -1.0
     lin_vel_z: -1.0
@@ -68,7 +68,7 @@ env:
     torques: -0.0001
   reward_params:
     stall_speed: 0.1
-    exploration_speed_cap: 1.5
+    exploration_speed_cap: 1.2
     near_goal: 0.5
     max_contact_force: 100.0
     max_stance: 0.5

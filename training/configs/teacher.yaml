@@ -22,9 +22,15 @@ env:
     # slope and stairs failures were time-outs short of the target (slope: success 0.50, 88%
     # time-outs, median end 0.44 m away; stairs: median 1.18 m); on slope d = 0.5 the robots
     # averaged ~0.8 m/s and slowed on the ramp.
-    exploration: 4.5
+    # From iteration 34893 3.6 with the cap at 1.2 m/s (the same pay per m/s up to 1.2 m/s):
+    # at iteration 34414 (32 episodes each at d = 0.5, /tmp diagnosis of end states) the robots
+    # peaked at 2.0-2.5 m/s and reached the target in 3.5-5 s of the 8; most falls came at speed
+    # (slope: 8 tilts of 32, at 0.9-3.2 m/s, all past the ramp's foot; stairs: 14 of 32, half on
+    # the first steps at 0.6-1.4 m/s and half at the foot of the descent at 0.8-2.2 m/s). A
+    # 6-6.6 m course needs ~1.1 m/s to be at the target when the task reward starts at 6 s.
+    exploration: 3.6
   reward_params:
-    exploration_speed_cap: 1.5   # [m/s]
+    exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
   curriculum:
     # Blocks of envs per kind (4 each); every env starts at level 0 (difficulty 0). Until
     # 5.4M samples only the walking kinds trained: with all ten from the start (first 1.7M
