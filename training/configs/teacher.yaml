@@ -25,8 +25,9 @@ env:
     # From iteration 34893 3.6 with the cap at 1.2 m/s (the same pay per m/s up to 1.2 m/s):
     # at iteration 34414 (32 episodes each at d = 0.5, /tmp diagnosis of end states) the robots
     # peaked at 2.0-2.5 m/s and reached the target in 3.5-5 s of the 8; most falls came at speed
-    # (slope: 8 tilts of 32, at 0.9-3.2 m/s, all past the ramp's foot; stairs: 14 of 32, half on
-    # the first steps at 0.6-1.4 m/s and half at the foot of the descent at 0.8-2.2 m/s). A
+    # (slope: 8 tilts of 32, at 0.9-3.2 m/s, 5 of them at the crest or on the way down; stairs:
+    # 14 of 32, 7 at the first steps up at 0.5-1.4 m/s, 6 just past the foot of the flight down
+    # at 0.8-2.2 m/s). A
     # 6-6.6 m course needs ~1.1 m/s to be at the target when the task reward starts at 6 s.
     exploration: 3.6
   reward_params:
