@@ -173,14 +173,16 @@ class EnvWorld:
         self._tau_ports = [plant.get_generalized_contact_forces_output_port(h.model)
                            for h in self.handles]
         self._contact_port = plant.get_contact_results_output_port()
-        # Body index -> (robot, contact slot): feet 0..3, trunk 4, thighs/calves 5.
-        self._slot = {}
+        # int(body index) -> (robot, contact slot): feet 0..3, trunk 4, thighs/calves 5; None
+        # for the world and terrain. A list: int() and a list read cost half a dict lookup keyed
+        # by BodyIndex, for every contact pair of every world pass.
+        self._slot: list[tuple[int, int] | None] = [None] * plant.num_bodies()
         for k, h in enumerate(self.handles):
             for j, b in enumerate(h.foot_bodies):
-                self._slot[b.index()] = (k, j)
-            self._slot[plant.GetBodyByName(BASE_BODY, h.model).index()] = (k, 4)
+                self._slot[int(b.index())] = (k, j)
+            self._slot[int(plant.GetBodyByName(BASE_BODY, h.model).index())] = (k, 4)
             for n in THIGH_NAMES + CALF_NAMES:
-                self._slot[plant.GetBodyByName(n, h.model).index()] = (k, 5)
+                self._slot[int(plant.GetBodyByName(n, h.model).index())] = (k, 5)
         self._foot_geoms = [[g for b in h.foot_bodies for g in plant.GetCollisionGeometriesForBody(b)]
                             for h in self.handles]
         inspector = sg.model_inspector()
@@ -288,25 +290,28 @@ class EnvWorld:
     def read_contacts_of(self, robots, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
         """read_contacts for several robots in one pass over the world's contacts: row r of
         foot_force (R, 4, 3) and body_contact (R, 2) belongs to robots[r]."""
-        row = {int(k): r for r, k in enumerate(robots)}
+        row: list[int | None] = [None] * len(self.handles)  # robot -> its row, if asked for
+        for r, k in enumerate(robots):
+            row[int(k)] = r
         foot_force[:] = 0.0
         body_contact[:] = False
         results = self._contact_port.Eval(self.plant_context)
-        slot, none = self._slot, (-1, -1)
+        slot = self._slot
         for c in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(c)
-            (ka, a), (kb, b) = slot.get(info.bodyA_index(), none), slot.get(info.bodyB_index(),
-                                                                              none)
-            ra, rb = row.get(ka), row.get(kb)
+            sa, sb = slot[int(info.bodyA_index())], slot[int(info.bodyB_index())]
+            ra = None if sa is None else row[sa[0]]
+            rb = None if sb is None else row[sb[0]]
             if ra is None and rb is None:
                 continue
-            if rb is not None and b < FOOT_SLOTS:
-                foot_force[rb, b] += info.contact_force()
-            elif ra is not None and a < FOOT_SLOTS:
-                foot_force[ra, a] -= info.contact_force()
-            for r, s in ((ra, a), (rb, b)):
-                if r is not None and s >= FOOT_SLOTS:
-                    body_contact[r, s - FOOT_SLOTS] = True
+            if rb is not None and sb[1] < FOOT_SLOTS:
+                foot_force[rb, sb[1]] += info.contact_force()
+            elif ra is not None and sa[1] < FOOT_SLOTS:
+                foot_force[ra, sa[1]] -= info.contact_force()
+            if ra is not None and sa[1] >= FOOT_SLOTS:
+                body_contact[ra, sa[1] - FOOT_SLOTS] = True
+            if rb is not None and sb[1] >= FOOT_SLOTS:
+                body_contact[rb, sb[1] - FOOT_SLOTS] = True
 
 
 class EnvRobot:
