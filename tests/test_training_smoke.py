@@ -73,6 +73,29 @@ def test_evaluate_reports_a_success_rate(smoke_run):
     assert r["ended"] and set(r["ended"]) <= set(END_REASONS)
 
 
+def test_evaluate_episode_details_agree_with_the_summary(smoke_run, tmp_path):
+    import json
+
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ckpt = load_policy_checkpoint(smoke_run / "last.pt")
+    details = []
+    r = evaluate_mod.evaluate(ckpt, "stairs", 0.5, episodes=3, num_envs=2, details=details)
+    assert len(details) == r["episodes"] == 3
+    assert set(details[0]) == set(evaluate_mod.EPISODE_FIELDS)
+    assert np.mean([e["success"] for e in details]) == r["success"]
+    assert np.mean([e["traversed"] for e in details]) == pytest.approx(r["traversed"])
+    for e in details:
+        assert 0.0 < e["t_end"] <= ckpt.env_config.episode_length + 1e-9
+        assert e["speed_max"] >= e["speed_end"] >= 0.0 and e["roll_max"] >= 0.0
+        assert 0.6 <= e["friction"] <= 1.5 and e["latency"] in (0, 1)
+    out = tmp_path / "episodes.jsonl"
+    evaluate_mod.main(["--policy", str(smoke_run / "last.pt"), "--kinds", "flat",
+                       "--difficulties", "0", "--episodes", "2", "--num-envs", "2",
+                       "--episodes-out", str(out)])
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert len(lines) == 2 and {e["kind"] for e in lines} == {"flat"}
+
+
 def test_stochastic_evaluation_samples_other_actions(smoke_run):
     from leeps_drake.systems.policy import load_policy_checkpoint
     ckpt = load_policy_checkpoint(smoke_run / "last.pt")

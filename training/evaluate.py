@@ -2,13 +2,16 @@
 
     python training/evaluate.py --policy runs/teacher/last.pt [--kinds flat,stairs]
         [--difficulties 0,0.5,1] [--episodes 16] [--stochastic] [--out runs/teacher/eval.json]
+        [--episodes-out runs/teacher/eval_episodes.jsonl]
 
 Every episode runs the deterministic policy (the Gaussian mean, on the privileged latent) in the
 training env with its domain randomization, on a fresh tile at the given difficulty, one episode
 per env; --stochastic adds the policy's Gaussian noise to that mean. Success = the base ends
 within the env's success_radius (0.5 m) of the target. Prints a markdown table (with the median
 final distance to the target and why episodes ended: the time limit, a broken simulation, or
-a termination cause) and writes JSON.
+a termination cause) and writes JSON; --episodes-out adds one JSON line per episode (how, when
+and where it ended, peak speed and tilt, its randomization: EPISODE_FIELDS), the figures to
+find out why a terrain stalls.
 """
 import argparse
 import dataclasses
@@ -25,13 +28,14 @@ if str(REPO) not in sys.path:
 
 
 def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
-             seed: int = 123, stochastic: bool = False) -> dict:
+             seed: int = 123, stochastic: bool = False, details: list | None = None) -> dict:
     """The first episode of every env counts (envs that fail early would otherwise finish
     more episodes than the ones that run the full 8 s). stochastic: add the policy's Gaussian
-    noise to its mean action."""
+    noise to its mean action. details: if given, receives one dict per episode (EPISODE_FIELDS)."""
     import torch
 
     from leeps_drake.env import END_REASONS, LeepsEnv
+    from leeps_drake.observations import quat_to_matrix, roll_pitch_of
     env_cfg = checkpoint.env_config
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
@@ -46,7 +50,11 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         env = LeepsEnv(cfg)
         obs = env.reset()
         finished = np.zeros(n, bool)
+        if details is not None:
+            track = _EpisodeTrack(env)
         while not finished.all():
+            if details is not None:
+                track.before_step(env, roll_pitch_of(quat_to_matrix(env.q_full[:, 0:4])))
             with torch.no_grad():
                 a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
                                 estimated_priv=False, adapted_latent=False)
@@ -58,6 +66,9 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             traversed += env.last_traversed[first].tolist()
             distance += env.last_distance[first].tolist()
             reasons += [END_REASONS[r] for r in env.last_end_reason[first]]
+            if details is not None:
+                details += [track.row(env, i, kind, difficulty, END_REASONS)
+                            for i in np.flatnonzero(first)]
             finished |= done
         round_ += 1
     return {"kind": kind, "difficulty": difficulty, "episodes": len(successes),
@@ -65,6 +76,48 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             "median_distance": float(np.nanmedian(distance)) if np.isfinite(distance).any()
             else None,
             "ended": {r: reasons.count(r) / len(reasons) for r in END_REASONS if r in reasons}}
+
+
+EPISODE_FIELDS = {
+    "kind": "terrain kind", "difficulty": "d", "success": "ended within success_radius",
+    "ended": "END_REASONS entry", "traversed": "fraction of the course", "distance": "[m] to target",
+    "t_end": "[s] episode length", "x_end": "[m] base x before the last step (tile frame: start point 0, first obstacle 1.5)",
+    "z_end": "[m] base z before the last step", "speed_end": "[m/s] horizontal base speed then",
+    "speed_max": "[m/s] peak horizontal base speed", "roll_max": "[rad] peak |Euler roll|",
+    "pitch_max": "[rad] peak |Euler pitch|", "friction": "episode's friction",
+    "motor_strength": "mean of the 12 scales", "latency": "[control steps]",
+    "added_mass": "[kg] trunk"}
+
+
+class _EpisodeTrack:
+    """Per-env state of the running first episode, for evaluate(details=...)."""
+
+    def __init__(self, env):
+        n = env.num_envs
+        self.factors = (env.friction.copy(), env.motor_strength.mean(axis=1), env.latency.copy(),
+                        env.added_mass.copy())
+        self.steps = np.zeros(n, int)
+        self.pos = np.zeros((n, 3))
+        self.speed = np.zeros(n)
+        self.peak = np.zeros((n, 3))  # speed, |roll|, |pitch|
+
+    def before_step(self, env, roll_pitch):
+        self.pos[:] = env.q_full[:, 4:7]
+        self.speed[:] = np.linalg.norm(env.v_full[:, 3:5], axis=1)
+        now = np.stack([self.speed, np.abs(roll_pitch[0]), np.abs(roll_pitch[1])], axis=1)
+        np.maximum(self.peak, now, out=self.peak)
+        self.steps += 1
+
+    def row(self, env, i, kind, difficulty, reasons) -> dict:
+        mu, ms, lat, mass = (float(f[i]) for f in self.factors)
+        return {"kind": kind, "difficulty": difficulty, "success": bool(env.last_success[i]),
+                "ended": reasons[env.last_end_reason[i]],
+                "traversed": float(env.last_traversed[i]), "distance": float(env.last_distance[i]),
+                "t_end": round(float(self.steps[i] * env.cfg.control_dt), 6),
+                "x_end": float(self.pos[i, 0]), "z_end": float(self.pos[i, 2]),
+                "speed_end": float(self.speed[i]), "speed_max": float(self.peak[i, 0]),
+                "roll_max": float(self.peak[i, 1]), "pitch_max": float(self.peak[i, 2]),
+                "friction": mu, "motor_strength": ms, "latency": int(lat), "added_mass": mass}
 
 
 def _fmt(x) -> str:
@@ -81,6 +134,9 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--stochastic", action="store_true",
                     help="add the policy's Gaussian noise to its mean action")
+    ap.add_argument("--episodes-out", type=Path, default=None,
+                    help="write one JSON line per episode (how and where it ended, peak speed "
+                         "and tilt, the episode's randomization) to this file")
     args = ap.parse_args(argv)
     from leeps_drake.systems.policy import load_policy_checkpoint
     if not args.policy.is_file():
@@ -93,19 +149,26 @@ def main(argv=None):
     print(f"{args.policy}: iteration {trained['iteration']}, {trained['samples']} samples")
     kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
     diffs = [float(d) for d in args.difficulties.split(",")]
-    rows = []
+    rows, episode_rows = [], []
     print("| kind | difficulty | episodes | success | traversed | median distance (m) | ended |\n"
           "|---|---|---|---|---|---|---|")
     for kind in kinds:
         for d in diffs:
             t0 = time.perf_counter()
+            details = [] if args.episodes_out else None
             r = evaluate(ckpt, kind, d, args.episodes, args.num_envs,
-                         stochastic=args.stochastic)
+                         stochastic=args.stochastic, details=details)
+            if details is not None:
+                episode_rows += details
             r["wall_s"] = time.perf_counter() - t0
             rows.append(r)
             print(f"| {kind} | {d:.2f} | {r['episodes']} | {r['success']:.2f} | "
                   f"{r['traversed']:.2f} | {_fmt(r['median_distance'])} | "
                   + ", ".join(f"{k} {v:.2f}" for k, v in r["ended"].items()) + " |", flush=True)
+    if args.episodes_out:
+        tmp = args.episodes_out.with_name(args.episodes_out.name + ".tmp")
+        tmp.write_text("".join(json.dumps(e) + "\n" for e in episode_rows))
+        tmp.replace(args.episodes_out)
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
                                         "stochastic": args.stochastic, "results": rows},
