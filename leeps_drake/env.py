@@ -235,6 +235,15 @@ class LeepsEnv:
             self._kin_q[:] = q
         return self._R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
 
+    def _near_target(self, i: int) -> np.ndarray:
+        """The target cfg.target_distance along env i's course axis from its tile's start point,
+        on the ground there (its height map; the maps are placed before this is called)."""
+        x, y, _, yaw = self.tiles[i].start_xyz_yaw
+        d = self.cfg.target_distance
+        xy = np.array([x + d * np.cos(yaw), y + d * np.sin(yaw)])
+        z = sample_maps(self.height_maps[i:i + 1], self.grid, xy[None, :1], xy[None, 1:])[0, 0]
+        return np.array([xy[0], xy[1], z])
+
     def _ground(self, p: np.ndarray) -> np.ndarray:
         """(N,) terrain height of each env's height-map cell under base position p (N, 3)."""
         return sample_maps(self.height_maps, self.grid, p[:, 0:1], p[:, 1:2])[:, 0]
@@ -299,8 +308,8 @@ class LeepsEnv:
         p = self.q_full[ended, 4:7]
         d = np.linalg.norm(self.goal[ended, :2] - p[:, :2], axis=1)
         success = d < self.cfg.success_radius
-        frac = np.array([traversed_fraction(self.tiles[i], self.start_xy[i], p[k, :2])
-                         for k, i in enumerate(ended)])
+        frac = np.array([traversed_fraction(self.tiles[i], self.start_xy[i], p[k, :2],
+                                            self.goal[i]) for k, i in enumerate(ended)])
         failed = ~time_out[ended]
         kinds = [self.curriculum.kind_of(i) for i in ended]
         if self.cfg.curriculum.eval_difficulty < 0:
@@ -402,7 +411,7 @@ class LeepsEnv:
             inst.set_state(q, np.zeros(NV))
             self.q_full[i] = q
             self.v_full[i] = 0.0
-            self.goal[i] = tile.target
+            self.goal[i] = tile.target if cfg.target_distance <= 0.0 else self._near_target(i)
             self.start_xy[i] = (x, y)
             self.t[i] = 0.0
             self._steps[i] = 0

@@ -148,13 +148,15 @@ def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None =
     return np.repeat(np.arange(num_kinds), count)
 
 
-def traversed_fraction(tile: Tile, start_xy, final_xy) -> np.ndarray | float:
+def traversed_fraction(tile: Tile, start_xy, final_xy, target_xy=None) -> np.ndarray | float:
     """Progress along start -> target over the start-target distance, clipped to [0, 1].
 
     start_xy, final_xy: (2,) or (N, 2) base positions [m]; the start is where the episode began.
+    target_xy: the episode's target if not the tile's (EnvConfig.target_distance).
     """
     start = np.asarray(start_xy, dtype=float)
-    direction = tile.target[:2] - start
+    target = tile.target[:2] if target_xy is None else np.asarray(target_xy, dtype=float)[:2]
+    direction = target - start
     distance = np.linalg.norm(direction, axis=-1)
     progress = np.sum((np.asarray(final_xy, dtype=float) - start) * direction, axis=-1) / distance
     return np.clip(progress / distance, 0.0, 1.0)
