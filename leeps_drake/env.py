@@ -6,9 +6,9 @@ infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Obser
 (layouts in observations.py): proprio, priv, scan, apex, factors, history. The returned arrays
 are reused every step: copy what you keep.
 
-Task (paper Sec. II-B): reach the tile's target point; 8 s episodes; the task reward (eq. 3) acts
-after 6 s. A curriculum over (terrain type, level) promotes an env whose episode traversed > 60%
-of the course and demotes one that failed.
+Task (paper Sec. II-B): reach the tile's target point (or the point `target_distance` along the
+course); 8 s episodes; the task reward (eq. 3) acts after 6 s. A curriculum over (terrain type,
+level) promotes an env whose episode traversed > 60% of the course and demotes one that failed.
 """
 
 import time
@@ -29,7 +29,7 @@ from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import (apex_scan, sample_maps, scan_index, scan_points,
                                            terrain_scan)
 from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum,
-                                           traversed_fraction)
+                                           course_target, traversed_fraction)
 from leeps_drake.terrain.generators import make_tile
 from leeps_drake.terrain.heightmap import FLOOR_Z
 
@@ -89,6 +89,7 @@ class LeepsEnv:
         self.last_traversed = np.zeros(n)
         self.last_distance = np.zeros(n)  # [m] base to target at the end (NaN: non-finite)
         self.last_end_reason = np.zeros(n, int)  # index into END_REASONS
+        self.last_end_state = np.zeros((n, NQ + NV))  # [q; v] when the episode ended
         self._causes: list[np.ndarray] = []  # this step's END_REASONS[1:] masks (N,) each
         # Per-episode randomization.
         self.added_mass = np.zeros(n)
@@ -235,15 +236,6 @@ class LeepsEnv:
             self._kin_q[:] = q
         return self._R, q[:, 4:7], v[:, 0:3], v[:, 3:6]
 
-    def _near_target(self, i: int) -> np.ndarray:
-        """The target cfg.target_distance along env i's course axis from its tile's start point,
-        on the ground there (its height map; the maps are placed before this is called)."""
-        x, y, _, yaw = self.tiles[i].start_xyz_yaw
-        d = self.cfg.target_distance
-        xy = np.array([x + d * np.cos(yaw), y + d * np.sin(yaw)])
-        z = sample_maps(self.height_maps[i:i + 1], self.grid, xy[None, :1], xy[None, 1:])[0, 0]
-        return np.array([xy[0], xy[1], z])
-
     def _ground(self, p: np.ndarray) -> np.ndarray:
         """(N,) terrain height of each env's height-map cell under base position p (N, 3)."""
         return sample_maps(self.height_maps, self.grid, p[:, 0:1], p[:, 1:2])[:, 0]
@@ -317,6 +309,7 @@ class LeepsEnv:
         self.last_success[ended] = success
         self.last_traversed[ended] = frac
         self.last_distance[ended] = d
+        self.last_end_state[ended] = self._qv[ended]
         # The first true cause in END_REASONS order; 0 = the time limit.
         self.last_end_reason[ended] = np.select([c[ended] for c in self._causes],
                                                 np.arange(1, len(END_REASONS)), 0)
@@ -411,7 +404,8 @@ class LeepsEnv:
             inst.set_state(q, np.zeros(NV))
             self.q_full[i] = q
             self.v_full[i] = 0.0
-            self.goal[i] = tile.target if cfg.target_distance <= 0.0 else self._near_target(i)
+            self.goal[i] = (tile.target if cfg.target_distance <= 0.0
+                            else course_target(tile, cfg.target_distance))
             self.start_xy[i] = (x, y)
             self.t[i] = 0.0
             self._steps[i] = 0

@@ -104,7 +104,9 @@ class EnvConfig:
     success_radius: float = 0.5  # [m] episode counts as a success within this of the target
     # > 0: each episode's target lies this far [m] along the course axis from the tile's start
     # point (on the ground there) instead of at the tile's own target (~6-6.6 m out on single
-    # obstacles). 3.0 on flat is the task of the Stable-Baselines3 reference (issue 5).
+    # obstacles). 3.0 on flat is the task of the Stable-Baselines3 reference (issue 5). On other
+    # kinds the target may then sit on or before the obstacle (in a gap's pit, say), and the
+    # curriculum judges the traversal of that shorter course only. Must exceed success_radius.
     target_distance: float = 0.0
     history_length: int = 10  # proprio frames for the adaptation/estimation modules
     # Terrain boxes per env at the start. An env whose tile needs more is rebuilt with room for
@@ -137,9 +139,10 @@ class EnvConfig:
     def validate(self):
         rew.check_weights(self.rewards)
         self.curriculum.validate()
-        if not self.target_distance >= 0.0:
-            raise ValueError(f"target_distance must be >= 0 (0: the tile's own target); got "
-                             f"{self.target_distance}")
+        d = self.target_distance
+        if d != 0.0 and not self.success_radius < d < float("inf"):
+            raise ValueError(f"target_distance must be 0 (the tile's own target) or finite and "
+                             f"beyond success_radius {self.success_radius} m; got {d}")
         if self.task_start >= self.episode_length:
             raise ValueError("task_start must be < episode_length")
         if self.robots_per_world < 1:

@@ -34,6 +34,7 @@ class Scene:
     scan_sensor: object = None
     depth: object = None  # (RgbdSensor, DepthPreprocessor) or None
     meshcat_visualizer: object = None
+    target: np.ndarray = None  # (3,) the policy's target: the tile's, or a nearer one (below)
 
     def start_positions(self) -> np.ndarray:
         """Plant q for the tile's start pose, base `spawn_height` above the ground there."""
@@ -97,9 +98,14 @@ def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
                                           scan_config, grid=tile.grid)
         builder.ExportOutput(scan_sensor.GetOutputPort("terrain_scan"), "terrain_scan")
         builder.ExportOutput(scan_sensor.GetOutputPort("apex_scan"), "apex_scan")
+    target = tile.target
+    if policy is not None and policy.env_config.target_distance > 0.0:
+        # The policy trained toward targets this far along the course (EnvConfig).
+        from leeps_drake.terrain.curriculum import course_target
+        target = course_target(tile, policy.env_config.target_distance)
     if policy is not None:
         from leeps_drake.systems.policy import add_policy
-        add_policy(builder, plant, scan_sensor, pd, handles, policy, tile.target)
+        add_policy(builder, plant, scan_sensor, pd, handles, policy, target)
     else:
         builder.ExportInput(pd.get_input_port(), "action")
     depth = None
@@ -124,4 +130,4 @@ def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
     diagram = builder.Build()
     return Scene(diagram=diagram, plant=plant, scene_graph=scene_graph, handles=handles, pd=pd,
                  tile=tile, config=config, scan_sensor=scan_sensor, depth=depth,
-                 meshcat_visualizer=visualizer)
+                 meshcat_visualizer=visualizer, target=target)

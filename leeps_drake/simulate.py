@@ -75,7 +75,7 @@ def run(args) -> dict:
                         policy=policy_ckpt, show_scans=args.show_scans)
     if meshcat is not None:
         # Look at the course from behind and to the side of the start.
-        tx = 0.5 * (scene.tile.start_xyz_yaw[0] + scene.tile.target[0])
+        tx = 0.5 * (scene.tile.start_xyz_yaw[0] + scene.target[0])
         meshcat.SetCameraPose(np.array([tx - 3.5, -4.0, 2.5]), np.array([tx, 0.0, 0.0]))
     sim = Simulator(scene.diagram)
     ctx = sim.get_mutable_context()
@@ -101,8 +101,8 @@ def run(args) -> dict:
         save_depth_pngs(frames, depth_cfg, args.depth_png)
     pc = scene.plant.GetMyContextFromRoot(ctx)
     p = scene.plant.EvalBodyPoseInWorld(pc, scene.handles.base_body).translation()
-    dist = float(np.linalg.norm(p[:2] - scene.tile.target[:2]))
-    return {"final_base": p, "target": scene.tile.target, "distance": dist,
+    dist = float(np.linalg.norm(p[:2] - scene.target[:2]))
+    return {"final_base": p, "target": scene.target, "distance": dist,
             "critical": (scene.tile.critical_name, scene.tile.critical_dimension)}
 
 

@@ -245,15 +245,18 @@ def test_a_target_distance_moves_the_target_and_the_course_to_it():
     env.reset()
     np.testing.assert_allclose(env.goal[0], [3.0, 0.0, 0.0])
     assert env.goal[1, 0] == 3.0 and env.goal[1, 2] == pytest.approx(0.2)  # the top landing
-    env.t[:] = 8.0 - DT  # the next step times out
+    env.t[:] = env.cfg.episode_length - DT  # the next step times out
     place_base(env, 0, env.goal[0, :2])
     line = env.goal[1, :2] - env.start_xy[1]
     place_base(env, 1, env.start_xy[1] + 0.5 * line, z=0.4)
     _, _, done, infos = env.step(np.zeros((2, 12)))
     assert done.all() and env.last_success[0] and not env.last_success[1]
     assert env.last_traversed[0] > 0.9 and env.last_traversed[1] == pytest.approx(0.5, abs=0.05)
-    with pytest.raises(ValueError, match="target_distance"):
-        EnvConfig(target_distance=-1.0).validate()
+    for bad in (-1.0, 0.3, float("inf")):  # negative, inside success_radius, infinite
+        with pytest.raises(ValueError, match="target_distance"):
+            EnvConfig(target_distance=bad).validate()
+    with pytest.raises(ValueError, match="off the 'flat' tile's map"):
+        LeepsEnv(dataclasses.replace(small_config(), target_distance=50.0)).reset()
 
 
 def test_scans_on_overhangs_match_the_scan_functions():

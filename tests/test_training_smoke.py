@@ -63,6 +63,20 @@ def test_checkpoint_drives_simulate_headless(smoke_run):
     assert out["final_base"][2] > 0.0  # still on the course, not in the pit
 
 
+def test_a_policy_trained_on_near_targets_walks_to_one_in_a_scene(smoke_run):
+    import dataclasses
+
+    from leeps_drake.config import SceneConfig, TerrainConfig
+    from leeps_drake.scene import build_scene
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ckpt = load_policy_checkpoint(smoke_run / "last.pt")
+    cfg = SceneConfig(terrain=TerrainConfig(kind="flat"))
+    assert np.array_equal(build_scene(cfg, policy=ckpt).target, build_scene(cfg).tile.target)
+    near = dataclasses.replace(ckpt, env_config=dataclasses.replace(ckpt.env_config,
+                                                                    target_distance=3.0))
+    np.testing.assert_allclose(build_scene(cfg, policy=near).target, [3.0, 0.0, 0.0])
+
+
 def test_evaluate_reports_a_success_rate(smoke_run):
     from leeps_drake.env import END_REASONS
     from leeps_drake.systems.policy import load_policy_checkpoint
@@ -86,6 +100,8 @@ def test_evaluate_episode_details_agree_with_the_summary(smoke_run, tmp_path):
     assert np.mean([e["traversed"] for e in details]) == pytest.approx(r["traversed"])
     for e in details:
         assert 0.0 < e["t_end"] <= ckpt.env_config.episode_length + 1e-9
+        assert e["ended"] != "time_out" or e["t_end"] == pytest.approx(
+            ckpt.env_config.episode_length)  # the first episode's length, not a later one's
         assert e["speed_max"] >= e["speed_end"] >= 0.0 and e["roll_max"] >= 0.0
         assert 0.6 <= e["friction"] <= 1.5 and e["latency"] in (0, 1)
     out = tmp_path / "episodes.jsonl"

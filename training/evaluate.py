@@ -35,7 +35,6 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     import torch
 
     from leeps_drake.env import END_REASONS, LeepsEnv
-    from leeps_drake.observations import quat_to_matrix, roll_pitch_of
     env_cfg = checkpoint.env_config
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
@@ -54,7 +53,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             track = _EpisodeTrack(env)
         while not finished.all():
             if details is not None:
-                track.before_step(env, roll_pitch_of(quat_to_matrix(env.q_full[:, 0:4])))
+                track.before_step(env)
             with torch.no_grad():
                 a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
                                 estimated_priv=False, adapted_latent=False)
@@ -79,44 +78,69 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
 
 
 EPISODE_FIELDS = {
-    "kind": "terrain kind", "difficulty": "d", "success": "ended within success_radius",
-    "ended": "END_REASONS entry", "traversed": "fraction of the course", "distance": "[m] to target",
-    "t_end": "[s] episode length", "x_end": "[m] base x before the last step (tile frame: start point 0, first obstacle 1.5)",
-    "z_end": "[m] base z before the last step", "speed_end": "[m/s] horizontal base speed then",
-    "speed_max": "[m/s] peak horizontal base speed", "roll_max": "[rad] peak |Euler roll|",
-    "pitch_max": "[rad] peak |Euler pitch|", "friction": "episode's friction",
-    "motor_strength": "mean of the 12 scales", "latency": "[control steps]",
-    "added_mass": "[kg] trunk"}
+    "kind": "terrain kind",
+    "difficulty": "d",
+    "success": "ended within success_radius of the target",
+    "ended": "END_REASONS entry",
+    "traversed": "fraction of the course",
+    "distance": "[m] base to target at the end",
+    "t_end": "[s] episode length",
+    "x_end": "[m] base x at the end (tile frame: start point 0, first obstacle at 1.5)",
+    "z_end": "[m] base z at the end",
+    "speed_end": "[m/s] horizontal base speed at the end",
+    "speed_max": "[m/s] peak horizontal base speed over the episode, its end included",
+    "roll_max": "[rad] peak |Euler roll|, likewise",
+    "pitch_max": "[rad] peak |Euler pitch|, likewise",
+    "friction": "the episode's friction",
+    "motor_strength": "mean of its 12 motor strength scales",
+    "latency": "[control steps] its action latency",
+    "added_mass": "[kg] its added trunk mass",
+}
+
+
+def _finite(x: float) -> float | None:
+    """x, or None where it is not finite (strict JSON has no NaN)."""
+    return float(x) if np.isfinite(x) else None
 
 
 class _EpisodeTrack:
-    """Per-env state of the running first episode, for evaluate(details=...)."""
+    """Per-env peaks of the running first episode, for evaluate(details=...)."""
 
     def __init__(self, env):
         n = env.num_envs
+        # Drawn at the reset that began the first episode (later resets draw new ones).
         self.factors = (env.friction.copy(), env.motor_strength.mean(axis=1), env.latency.copy(),
                         env.added_mass.copy())
         self.steps = np.zeros(n, int)
-        self.pos = np.zeros((n, 3))
-        self.speed = np.zeros(n)
         self.peak = np.zeros((n, 3))  # speed, |roll|, |pitch|
 
-    def before_step(self, env, roll_pitch):
-        self.pos[:] = env.q_full[:, 4:7]
-        self.speed[:] = np.linalg.norm(env.v_full[:, 3:5], axis=1)
-        now = np.stack([self.speed, np.abs(roll_pitch[0]), np.abs(roll_pitch[1])], axis=1)
-        np.maximum(self.peak, now, out=self.peak)
+    @staticmethod
+    def _now(q, v) -> np.ndarray:
+        """(N, 3) horizontal speed, |roll|, |pitch| of states q (N, 19), v (N, 18)."""
+        from leeps_drake.observations import quat_to_matrix, roll_pitch_of
+        roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
+        return np.stack([np.linalg.norm(v[:, 3:5], axis=1), np.abs(roll), np.abs(pitch)], axis=1)
+
+    def before_step(self, env):
+        np.maximum(self.peak, self._now(env.q_full, env.v_full), out=self.peak)
         self.steps += 1
 
     def row(self, env, i, kind, difficulty, reasons) -> dict:
+        """Episode i's record, right after the step that ended it (env.last_end_state)."""
+        nq = env.q_full.shape[1]
+        end = env.last_end_state[i:i + 1]
+        q, v = end[:, :nq], end[:, nq:]
+        now = self._now(q, v)[0]
+        speed, roll, pitch = np.maximum(self.peak[i], now)
         mu, ms, lat, mass = (float(f[i]) for f in self.factors)
         return {"kind": kind, "difficulty": difficulty, "success": bool(env.last_success[i]),
                 "ended": reasons[env.last_end_reason[i]],
-                "traversed": float(env.last_traversed[i]), "distance": float(env.last_distance[i]),
+                "traversed": _finite(env.last_traversed[i]),
+                "distance": _finite(env.last_distance[i]),
                 "t_end": round(float(self.steps[i] * env.cfg.control_dt), 6),
-                "x_end": float(self.pos[i, 0]), "z_end": float(self.pos[i, 2]),
-                "speed_end": float(self.speed[i]), "speed_max": float(self.peak[i, 0]),
-                "roll_max": float(self.peak[i, 1]), "pitch_max": float(self.peak[i, 2]),
+                "x_end": _finite(q[0, 4]), "z_end": _finite(q[0, 6]),
+                "speed_end": _finite(now[0]), "speed_max": _finite(speed),
+                "roll_max": _finite(roll), "pitch_max": _finite(pitch),
                 "friction": mu, "motor_strength": ms, "latency": int(lat), "added_mass": mass}
 
 

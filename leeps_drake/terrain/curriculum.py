@@ -28,6 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
+from leeps_drake.terrain.heightmap import sample_nearest
 from leeps_drake.terrain.tile import Tile
 
 
@@ -146,6 +147,20 @@ def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None =
     for k in order[:num_envs - count.sum()]:
         count[k] += 1
     return np.repeat(np.arange(num_kinds), count)
+
+
+def course_target(tile: Tile, distance: float) -> np.ndarray:
+    """(3,) the point `distance` [m] along the tile's course axis from its start point, on the
+    ground there (the tile's height map, nearest cell): a target nearer than the tile's own
+    (EnvConfig.target_distance). ValueError if the point is off the tile's map."""
+    x, y, _, yaw = tile.start_xyz_yaw
+    xy = np.array([x + distance * np.cos(yaw), y + distance * np.sin(yaw)])
+    g = tile.grid
+    if not (g.xs[0] <= xy[0] <= g.xs[-1] and g.ys[0] <= xy[1] <= g.ys[-1]):
+        raise ValueError(f"target_distance {distance} m puts the target off the '{tile.kind}' "
+                         f"tile's map (x {g.xs[0]:.2f}..{g.xs[-1]:.2f} m)")
+    z = float(sample_nearest(g, tile.height, xy[:1], xy[1:])[0])
+    return np.array([xy[0], xy[1], z])
 
 
 def traversed_fraction(tile: Tile, start_xy, final_xy, target_xy=None) -> np.ndarray | float:

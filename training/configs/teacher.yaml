@@ -22,13 +22,13 @@ env:
     # slope and stairs failures were time-outs short of the target (slope: success 0.50, 88%
     # time-outs, median end 0.44 m away; stairs: median 1.18 m); on slope d = 0.5 the robots
     # averaged ~0.8 m/s and slowed on the ramp.
-    # From iteration 34893 3.6 with the cap at 1.2 m/s (the same pay per m/s up to 1.2 m/s):
-    # at iteration 34414 (32 episodes each at d = 0.5, /tmp diagnosis of end states) the robots
-    # peaked at 2.0-2.5 m/s and reached the target in 3.5-5 s of the 8; most falls came at speed
+    # From iteration 34893 3.6 with the cap at 1.2 m/s: the same pay per m/s up to 1.2 m/s,
+    # and inside near_goal 3.6 instead of 4.5 per second. At iteration 34414 (32 episodes each
+    # at d = 0.5; the diagnosis is in runs/teacher/NOTES.md, row 34893) the robots peaked at
+    # 2.0-2.5 m/s and reached the target after 3.5-5 s of the 8, and most falls came at speed
     # (slope: 8 tilts of 32, at 0.9-3.2 m/s, 5 of them at the crest or on the way down; stairs:
     # 14 of 32, 7 at the first steps up at 0.5-1.4 m/s, 6 just past the foot of the flight down
-    # at 0.8-2.2 m/s). A
-    # 6-6.6 m course needs ~1.1 m/s to be at the target when the task reward starts at 6 s.
+    # at 0.8-2.2 m/s). A 6-6.6 m course needs ~1.1 m/s to be at the target at 6 s.
     exploration: 3.6
   reward_params:
     exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
