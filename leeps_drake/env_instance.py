@@ -19,8 +19,7 @@ failure fails the whole world.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common import MemoryFile
-from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance, InMemoryMesh,
+from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance,
                               PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
@@ -38,10 +37,6 @@ from leeps_drake.terrain.tile import Tile
 
 PARK_Z = -50.0  # [m] unused pool boxes wait far below the floor, culled by the broadphase
 _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * 0.5
-# The 12 outward triangles of _CORNERS (1-based OBJ indices); the OBJ reader needs faces.
-_FACES = "".join(f"f {a} {b} {c}\n" for a, b, c in (
-    (1, 2, 4), (1, 4, 3), (5, 7, 8), (5, 8, 6), (1, 5, 6), (1, 6, 2),
-    (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)))
 
 # Contact slots returned by EnvWorld.read_contacts.
 FOOT_SLOTS = 4
@@ -50,10 +45,10 @@ NQ, NV = 19, 18  # one robot's positions [quat wxyz, xyz, joints] and velocities
 
 
 def box_hull(center, size, rotation) -> Convex:
-    """A box as an 8-vertex Convex whose vertices are in the world frame."""
+    """A box as the Convex hull of its 8 corners, in the world frame (from the points: no OBJ
+    text to format and parse, and no rounding of the corners)."""
     verts = (_CORNERS * size) @ np.asarray(rotation).T + center
-    obj = "".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in verts) + _FACES
-    return Convex(InMemoryMesh(mesh_file=MemoryFile(obj, ".obj", "box")))
+    return Convex(np.ascontiguousarray(verts.T), "box")
 
 
 def _perception() -> PerceptionProperties:
