@@ -21,6 +21,7 @@ env:
   episode_length: 8.0
   task_start: 6.0
   success_radius: 0.5
+  target_distance: 0.0
   history_length: 10
   terrain_pool_size: 16
   robots_per_world: 10
