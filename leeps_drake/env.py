@@ -404,8 +404,7 @@ class LeepsEnv:
             inst.set_state(q, np.zeros(NV))
             self.q_full[i] = q
             self.v_full[i] = 0.0
-            self.goal[i] = (tile.target if cfg.target_distance <= 0.0
-                            else course_target(tile, cfg.target_distance))
+            self.goal[i] = course_target(tile, cfg.target_distance)
             self.start_xy[i] = (x, y)
             self.t[i] = 0.0
             self._steps[i] = 0

@@ -99,12 +99,11 @@ def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
         builder.ExportOutput(scan_sensor.GetOutputPort("terrain_scan"), "terrain_scan")
         builder.ExportOutput(scan_sensor.GetOutputPort("apex_scan"), "apex_scan")
     target = tile.target
-    if policy is not None and policy.env_config.target_distance > 0.0:
-        # The policy trained toward targets this far along the course (EnvConfig).
+    if policy is not None:
+        # The target the policy trained toward (EnvConfig.target_distance).
+        from leeps_drake.systems.policy import add_policy
         from leeps_drake.terrain.curriculum import course_target
         target = course_target(tile, policy.env_config.target_distance)
-    if policy is not None:
-        from leeps_drake.systems.policy import add_policy
         add_policy(builder, plant, scan_sensor, pd, handles, policy, target)
     else:
         builder.ExportInput(pd.get_input_port(), "action")

@@ -150,9 +150,11 @@ def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None =
 
 
 def course_target(tile: Tile, distance: float) -> np.ndarray:
-    """(3,) the point `distance` [m] along the tile's course axis from its start point, on the
-    ground there (the tile's height map, nearest cell): a target nearer than the tile's own
-    (EnvConfig.target_distance). ValueError if the point is off the tile's map."""
+    """(3,) an episode's target for EnvConfig.target_distance: the tile's own target for 0,
+    else the point `distance` [m] along the tile's course axis from its start point, on the
+    ground there (the tile's height map, nearest cell). ValueError if that is off the map."""
+    if distance <= 0.0:
+        return tile.target
     x, y, _, yaw = tile.start_xyz_yaw
     xy = np.array([x + distance * np.cos(yaw), y + distance * np.sin(yaw)])
     g = tile.grid
