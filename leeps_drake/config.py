@@ -72,8 +72,13 @@ def load_config(schema: type[T], path=None,
             raise FileNotFoundError(f"config file {path} does not exist")
         cfg = _load(lambda: yaml_load_typed(schema=schema, filename=str(path), defaults=cfg),
                     str(path))
+    return override_config(cfg, overrides)
+
+
+def override_config(cfg: T, overrides=None) -> T:
+    """`cfg` with a YAML override string merged over it (a new object), validated."""
     if overrides:
-        cfg = _load(lambda: yaml_load_typed(schema=schema, data=overrides, defaults=cfg),
+        cfg = _load(lambda: yaml_load_typed(schema=type(cfg), data=overrides, defaults=cfg),
                     "--set overrides")
     validate(cfg)
     return cfg

@@ -264,7 +264,7 @@ class LeepsEnv:
         # episode is cut like a time-out (no penalty, no demotion) and counted.
         broken = failed | ~np.logical_and.reduce(np.isfinite(self._qv), axis=1)
         # In END_REASONS[1:] order (broken, body_contact, tilt, low_base, off_course).
-        self._causes = [broken, self.body_contact[:, 0],
+        self._causes = [broken, self.body_contact[:, 0] & tc.trunk_contact,
                         (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
                         p[:, 2] - ground < tc.min_base_height, lateral > tc.lateral_margin]
         terminated = ~broken & np.logical_or.reduce(self._causes[1:])
@@ -283,7 +283,8 @@ class LeepsEnv:
             foot_force=self.foot_force, foot_contact=contact, foot_vel=foot_vel,
             foot_on_edge=on_edge, contact_time=self.contact_time,
             air_time_at_touchdown=air_at_td, touchdown=touchdown,
-            body_contact=self.body_contact[:, 1], terminated=terminated,
+            body_contact=self.body_contact[:, 1], trunk_contact=self.body_contact[:, 0],
+            terminated=terminated,
             params=cfg.reward_params)
         self._per_term.clear()
         total = rew.compute_rewards(cfg.rewards, s, cfg.control_dt, self._per_term)

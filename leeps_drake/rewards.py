@@ -54,6 +54,7 @@ class StepData:
     air_time_at_touchdown: np.ndarray  # (N, 4) [s] swing duration if touching down now, else 0
     touchdown: np.ndarray  # (N, 4) bool: first contact this step
     body_contact: np.ndarray  # (N,) bool: thigh or calf touches the terrain
+    trunk_contact: np.ndarray  # (N,) bool: the trunk touches the terrain
     terminated: np.ndarray  # (N,) bool: ended by failure (not by time-out)
     params: "RewardParams"
 
@@ -65,6 +66,11 @@ class RewardParams:
     stall_speed: float = 0.1  # [m/s] slower than this while far from the goal is a stall
     exploration_speed_cap: float = 1.0  # [m/s] speed toward the goal that earns the full term
     near_goal: float = 0.5  # [m] exploration and stall terms stop inside this radius
+    # [-] the exploration term's value inside near_goal. At 1 a robot at the goal earns as much
+    # as one walking to it at the speed cap, without the walking's penalties: arriving sooner
+    # pays, so speed beyond the cap pays too. Below 1 - (walking penalties per second) /
+    # (exploration weight) every second saved above the cap loses reward.
+    near_goal_exploration: float = 1.0
     max_contact_force: float = 100.0  # [N] per foot before the contact-force penalty
     max_stance: float = 0.5  # [s] longer stance (far from the goal) is penalized
     min_swing: float = 0.15  # [s] shorter swing at touchdown is penalized
@@ -83,7 +89,8 @@ def task(s: StepData):
 
 @reward("exploration")
 def exploration(s: StepData):
-    """clip(v_xy . unit(goal - x), +-v_cap) / v_cap: speed toward the goal; 1 once near it.
+    """clip(v_xy . unit(goal - x), +-v_cap) / v_cap: speed toward the goal; near_goal_exploration
+    (default 1) once near it.
 
     No commanded velocity: any direction and speed, but faster toward the goal pays more up to
     v_cap. (A pure cosine, Rudin et al.'s bias reward, paid a 5 mm/s creep as much as walking;
@@ -92,7 +99,7 @@ def exploration(s: StepData):
     d = s.goal[:, :2] - s.base_pos[:, :2]
     toward = np.add.reduce(s.base_vel[:, :2] * d, axis=1) / (s.goal_dist + 1e-6)
     cap = s.params.exploration_speed_cap
-    return np.where(_far(s), clip(toward, -cap, cap) / cap, 1.0)
+    return np.where(_far(s), clip(toward, -cap, cap) / cap, s.params.near_goal_exploration)
 
 
 @reward("stall")
@@ -145,6 +152,12 @@ def stumble(s: StepData):
 def collision(s: StepData):
     """1 while a thigh or calf touches the terrain."""
     return s.body_contact.astype(float)
+
+
+@reward("trunk_collision")
+def trunk_collision(s: StepData):
+    """1 while the trunk touches the terrain (for termination.trunk_contact: false)."""
+    return s.trunk_contact.astype(float)
 
 
 # --- parkour ---------------------------------------------------------------------------

@@ -167,6 +167,29 @@ def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     assert env.last_distance[0] == pytest.approx(np.linalg.norm(goal_xy - start_xy), abs=0.01)
 
 
+def test_trunk_contact_ends_the_episode_only_when_configured():
+    """legged_gym ends an episode on trunk contact; with termination.trunk_contact false (EP)
+    it goes on and pays the trunk_collision term instead."""
+    for ends in (True, False):
+        cfg = small_config()
+        cfg.termination = dataclasses.replace(cfg.termination, trunk_contact=ends,
+                                              min_base_height=0.0)
+        env = LeepsEnv(cfg)
+        env.reset()
+        for _ in range(5):
+            env.step(np.zeros((2, 12)))
+        # Upright and low: the trunk (0.057 m half height) sinks 7 mm into the ground.
+        place_base(env, 0, env.q_full[0, 4:6].copy(), z=0.05)
+        _, r, done, infos = env.step(np.zeros((2, 12)))
+        assert env.body_contact[0, 0] and not env.body_contact[1, 0]
+        if ends:
+            assert done[0] and END_REASONS[env.last_end_reason[0]] == "body_contact"
+        else:
+            assert not done[0]
+            assert env.episode_sums["trunk_collision"][0] < 0.0
+            assert env.episode_sums["trunk_collision"][1] == 0.0
+
+
 def test_walking_toward_goal_earns_more_exploration_than_standing_or_walking_away():
     env = LeepsEnv(small_config(num_envs=3))
     env.reset()

@@ -28,7 +28,8 @@ def make_step(n: int = 2, **overrides) -> rew.StepData:
         foot_contact=np.zeros((n, 4), bool), foot_vel=np.zeros((n, 4, 3)),
         foot_on_edge=np.zeros((n, 4), bool), contact_time=np.zeros((n, 4)),
         air_time_at_touchdown=np.zeros((n, 4)), touchdown=np.zeros((n, 4), bool),
-        body_contact=np.zeros(n, bool), terminated=np.zeros(n, bool),
+        body_contact=np.zeros(n, bool), trunk_contact=np.zeros(n, bool),
+        terminated=np.zeros(n, bool),
         params=rew.RewardParams())
     f.update(overrides)
     if "goal_dist" not in overrides:
@@ -77,6 +78,9 @@ def test_exploration_toward_beats_still_beats_away():
     assert up[0] == pytest.approx(0.5 / cap, abs=1e-3)
     near = make_step(1, base_pos=at_xy((5.8, 0.0)), base_vel=np.array([[-1.0, 0.0, 0.0]]))
     assert rew.exploration(near)[0] == 1.0
+    half = make_step(1, base_pos=at_xy((5.8, 0.0)),
+                     params=rew.RewardParams(near_goal_exploration=0.5))
+    assert rew.exploration(half)[0] == 0.5
 
 
 def test_stall_only_when_slow_and_far():
@@ -132,9 +136,11 @@ def test_stumble_on_horizontal_foot_force():
     np.testing.assert_array_equal(r, [1.0, 0.0, 0.0])
 
 
-def test_collision_flag():
-    r = rew.collision(make_step(body_contact=np.array([True, False])))
-    np.testing.assert_array_equal(r, [1.0, 0.0])
+def test_collision_flags_legs_and_trunk_apart():
+    s = make_step(body_contact=np.array([True, False]), trunk_contact=np.array([False, True]))
+    np.testing.assert_array_equal(rew.collision(s), [1.0, 0.0])
+    np.testing.assert_array_equal(rew.trunk_collision(s), [0.0, 1.0])
+    assert default_reward_weights()["trunk_collision"] < 0.0
 
 
 def test_feet_edge_counts_stance_feet_on_edges():

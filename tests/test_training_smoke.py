@@ -134,6 +134,23 @@ def test_evaluate_json_names_the_checkpoint_iteration(smoke_run, tmp_path):
     assert result["results"][0]["kind"] == "flat"
 
 
+def test_evaluate_set_changes_the_env_and_rejects_unknown_keys(smoke_run, tmp_path, capsys):
+    import json
+    out = tmp_path / "eval.json"
+    base = ["--policy", str(smoke_run / "last.pt"), "--kinds", "flat", "--difficulties", "0",
+            "--episodes", "1", "--num-envs", "1", "--out", str(out)]
+    episodes = tmp_path / "episodes.jsonl"
+    evaluate_mod.main(base + ["--set", "{episode_length: 1.0, task_start: 0.5}",
+                              "--episodes-out", str(episodes)])
+    result = json.loads(out.read_text())
+    assert result["overrides"] == "{episode_length: 1.0, task_start: 0.5}"
+    assert json.loads(episodes.read_text())["t_end"] == pytest.approx(1.0)  # not 8 s
+    out.unlink()
+    with pytest.raises(SystemExit, match="bad config in --set overrides.*no_such_key"):
+        evaluate_mod.main(base + ["--set", "{no_such_key: 1}"])
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--terrain", "lava"], "unknown terrain 'lava'"),
     (["--difficulty", "1.5"], "outside [0, 1]"),

@@ -2,7 +2,7 @@
 
     python training/evaluate.py --policy runs/teacher/last.pt [--kinds flat,stairs]
         [--difficulties 0,0.5,1] [--episodes 16] [--stochastic] [--out runs/teacher/eval.json]
-        [--episodes-out runs/teacher/eval_episodes.jsonl]
+        [--episodes-out runs/teacher/eval_episodes.jsonl] [--set "{env yaml}"]
 
 Every episode runs the deterministic policy (the Gaussian mean, on the privileged latent) in the
 training env with its domain randomization, on a fresh tile at the given difficulty, one episode
@@ -11,7 +11,8 @@ within the env's success_radius (0.5 m) of the target. Prints a markdown table (
 final distance to the target and why episodes ended: the time limit, a broken simulation, or
 a termination cause) and writes JSON; --episodes-out adds one JSON line per episode (how, when
 and where it ended, peak speed and tilt, its randomization: EPISODE_FIELDS), the figures to
-find out why a terrain stalls.
+find out why a terrain stalls. --set merges YAML over the checkpoint's env config, to evaluate
+the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}}").
 """
 import argparse
 import dataclasses
@@ -161,12 +162,18 @@ def main(argv=None):
     ap.add_argument("--episodes-out", type=Path, default=None,
                     help="write one JSON line per episode (how and where it ended, peak speed "
                          "and tilt, the episode's randomization) to this file")
+    ap.add_argument("--set", dest="overrides", default=None,
+                    help="YAML merged over the checkpoint's env config (EnvConfig keys)")
     args = ap.parse_args(argv)
+    from leeps_drake.config import override_config
     from leeps_drake.systems.policy import load_policy_checkpoint
     if not args.policy.is_file():
         raise SystemExit(f"evaluate.py: error: policy file {args.policy} does not exist")
     try:
         ckpt = load_policy_checkpoint(args.policy)
+        if args.overrides:
+            ckpt = dataclasses.replace(
+                ckpt, env_config=override_config(ckpt.env_config, args.overrides))
     except ValueError as e:
         raise SystemExit(f"evaluate.py: error: {e}")
     trained = {"iteration": ckpt.iteration, "samples": ckpt.samples}
@@ -195,7 +202,8 @@ def main(argv=None):
         tmp.replace(args.episodes_out)
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
-                                        "stochastic": args.stochastic, "results": rows},
+                                        "stochastic": args.stochastic,
+                                        "overrides": args.overrides, "results": rows},
                                        indent=1))
 
 
