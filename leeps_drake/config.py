@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TypeVar
 
+import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from leeps_drake.systems.pd_controller import PdConfig
@@ -75,11 +76,12 @@ def load_config(schema: type[T], path=None,
     return override_config(cfg, overrides)
 
 
-def override_config(cfg: T, overrides=None) -> T:
-    """`cfg` with a YAML override string merged over it (a new object), validated."""
+def override_config(cfg: T, overrides=None, where: str = "--set overrides") -> T:
+    """`cfg` with a YAML override string merged over it (a new object; `cfg` is unchanged),
+    validated. `where` names the string's origin in the error message."""
     if overrides:
         cfg = _load(lambda: yaml_load_typed(schema=type(cfg), data=overrides, defaults=cfg),
-                    "--set overrides")
+                    where)
     validate(cfg)
     return cfg
 
@@ -98,7 +100,7 @@ def validate(cfg) -> None:
 def _load(fn, where: str):
     try:
         return fn()
-    except (RuntimeError, ValueError, TypeError, KeyError, AssertionError) as e:
+    except (RuntimeError, ValueError, TypeError, KeyError, AssertionError, yaml.YAMLError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise ValueError(f"bad config in {where}: {msg}") from None
 

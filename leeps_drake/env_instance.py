@@ -178,7 +178,8 @@ class EnvWorld:
             self._slot[int(plant.GetBodyByName(BASE_BODY, h.model).index())] = (k, 4)
             for n in THIGH_NAMES + CALF_NAMES:
                 self._slot[int(plant.GetBodyByName(n, h.model).index())] = (k, 5)
-        self._foot_geoms = [[g for b in h.foot_bodies for g in plant.GetCollisionGeometriesForBody(b)]
+        self._foot_geoms = [[g for b in h.foot_bodies
+                             for g in plant.GetCollisionGeometriesForBody(b)]
                             for h in self.handles]
         inspector = sg.model_inspector()
         self._foot_props = [[inspector.GetProximityProperties(g) for g in gs]

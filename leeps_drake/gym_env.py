@@ -4,7 +4,8 @@
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-terminated: the episode ended by a failure (fall, trunk contact, off course, solver failure);
+terminated: the episode ended by a failure (fall, trunk contact unless
+`termination.trunk_contact` is false, off course, solver failure);
 truncated: the 8 s time limit. Unlike the batched LeepsEnv, which resets a finished env inside
 `step`, this wrapper returns the episode's last observation and waits for `reset()`, as Gymnasium
 requires. `info["episode"]` holds the finished episode's summary (success, traversed, per-term

@@ -5,8 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from leeps_drake.config import load_config
+from leeps_drake.config import load_config, override_config
 from leeps_drake.env import END_REASONS, CurriculumConfig, EnvConfig, LeepsEnv
+from leeps_drake.env_config import default_reward_weights
 from leeps_drake.observations import (FACTOR, FACTOR_LAYOUT, PRIV, PRIV_LAYOUT, PROPRIO,
                                       PROPRIO_LAYOUT, layout_size)
 from leeps_drake.env_instance import NV
@@ -172,22 +173,27 @@ def test_trunk_contact_ends_the_episode_only_when_configured():
     it goes on and pays the trunk_collision term instead."""
     for ends in (True, False):
         cfg = small_config()
+        # Upside down is not a tilt here, so the trunk contact is the only cause.
         cfg.termination = dataclasses.replace(cfg.termination, trunk_contact=ends,
-                                              min_base_height=0.0)
+                                              max_roll=4.0, max_pitch=4.0, min_base_height=0.0)
+        cfg.rewards = dict(cfg.rewards, trunk_collision=-1.0)
         env = LeepsEnv(cfg)
         env.reset()
         for _ in range(5):
             env.step(np.zeros((2, 12)))
-        # Upright and low: the trunk (0.057 m half height) sinks 7 mm into the ground.
-        place_base(env, 0, env.q_full[0, 4:6].copy(), z=0.05)
+        # Upside down with the legs in the air: the trunk (0.057 m half height) alone touches.
+        place_base(env, 0, env.q_full[0, 4:6].copy(), z=0.055, quat_wxyz=[0.0, 1.0, 0.0, 0.0])
+        before = env.episode_sums["trunk_collision"].copy()
         _, r, done, infos = env.step(np.zeros((2, 12)))
-        assert env.body_contact[0, 0] and not env.body_contact[1, 0]
+        assert env.body_contact[0, 0] and not env.body_contact[0, 1]
+        assert not env.body_contact[1, 0]
         if ends:
             assert done[0] and END_REASONS[env.last_end_reason[0]] == "body_contact"
+            assert not done[1]
         else:
-            assert not done[0]
-            assert env.episode_sums["trunk_collision"][0] < 0.0
-            assert env.episode_sums["trunk_collision"][1] == 0.0
+            assert not done.any()
+            np.testing.assert_allclose(env.episode_sums["trunk_collision"] - before,
+                                       [-1.0 * DT, 0.0])
 
 
 def test_walking_toward_goal_earns_more_exploration_than_standing_or_walking_away():
@@ -332,12 +338,25 @@ def test_process_workers_match_in_process_envs():
     ("rewards: {bogus: 1.0}", "bogus"),
     ("curriculum: {kinds: [flat, lava]}", "lava"),
     ("scene: {physics: {time_stepp: 0.01}}", "time_stepp"),
+    ("rewards: {stall: -1.0", "--set overrides"),  # malformed YAML
 ])
 def test_bad_config_fails_with_one_clear_line(overrides, culprit):
     with pytest.raises(ValueError) as e:
         load_config(EnvConfig, None, overrides)
     msg = str(e.value)
     assert culprit in msg and "\n" not in msg
+
+
+def test_overrides_merge_over_the_given_config_and_leave_it_unchanged():
+    base = EnvConfig(success_radius=0.3, rewards=dict(default_reward_weights(), stall=-2.0))
+    cfg = override_config(base, "{episode_length: 1.0, task_start: 0.5, rewards: {task: 5.0}}")
+    assert (cfg.episode_length, cfg.success_radius) == (1.0, 0.3)
+    assert (cfg.rewards["task"], cfg.rewards["stall"]) == (5.0, -2.0)
+    assert base.episode_length == 8.0 and base.rewards["task"] == 10.0
+    with pytest.raises(ValueError, match="bad config in my.pt: .*bogus"):
+        override_config(base, "{bogus: 9.0}", where="my.pt")
+    with pytest.raises(ValueError, match="task_start must be < episode_length"):
+        override_config(base, "{task_start: 9.0}")
 
 
 def test_bad_config_file_and_direct_construction_fail_early(tmp_path):

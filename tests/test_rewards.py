@@ -140,7 +140,7 @@ def test_collision_flags_legs_and_trunk_apart():
     s = make_step(body_contact=np.array([True, False]), trunk_contact=np.array([False, True]))
     np.testing.assert_array_equal(rew.collision(s), [1.0, 0.0])
     np.testing.assert_array_equal(rew.trunk_collision(s), [0.0, 1.0])
-    assert default_reward_weights()["trunk_collision"] < 0.0
+    assert default_reward_weights()["trunk_collision"] == 0.0  # legged_gym: trunk contact ends it
 
 
 def test_feet_edge_counts_stance_feet_on_edges():
@@ -194,11 +194,11 @@ def test_zero_weight_turns_a_term_off_and_per_term_logs_active_terms():
     weights = default_reward_weights()
     per_term = {}
     total = rew.compute_rewards(weights, s, DT, per_term)
-    assert set(per_term) == set(weights)
+    assert set(per_term) == {k for k, w in weights.items() if w != 0.0}
     off = dict(weights, collision=0.0)
     per_term_off = {}
     total_off = rew.compute_rewards(off, s, DT, per_term_off)
-    assert set(per_term_off) == set(weights) - {"collision"}
+    assert set(per_term_off) == set(per_term) - {"collision"}
     np.testing.assert_allclose(total - total_off, weights["collision"] * DT)
     np.testing.assert_allclose(total_off, sum(per_term_off.values()))
 

@@ -134,7 +134,7 @@ def test_evaluate_json_names_the_checkpoint_iteration(smoke_run, tmp_path):
     assert result["results"][0]["kind"] == "flat"
 
 
-def test_evaluate_set_changes_the_env_and_rejects_unknown_keys(smoke_run, tmp_path, capsys):
+def test_evaluate_set_changes_the_env_and_rejects_unknown_keys(smoke_run, tmp_path):
     import json
     out = tmp_path / "eval.json"
     base = ["--policy", str(smoke_run / "last.pt"), "--kinds", "flat", "--difficulties", "0",

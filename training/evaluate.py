@@ -12,7 +12,9 @@ final distance to the target and why episodes ended: the time limit, a broken si
 a termination cause) and writes JSON; --episodes-out adds one JSON line per episode (how, when
 and where it ended, peak speed and tilt, its randomization: EPISODE_FIELDS), the figures to
 find out why a terrain stalls. --set merges YAML over the checkpoint's env config, to evaluate
-the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}}").
+the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}}"); the
+evaluation sets num_envs, seed and the curriculum itself, and keys that change the observation
+sizes (control_dt, history_length, scan) do not fit the policy.
 """
 import argparse
 import dataclasses
@@ -163,7 +165,8 @@ def main(argv=None):
                     help="write one JSON line per episode (how and where it ended, peak speed "
                          "and tilt, the episode's randomization) to this file")
     ap.add_argument("--set", dest="overrides", default=None,
-                    help="YAML merged over the checkpoint's env config (EnvConfig keys)")
+                    help="YAML merged over the checkpoint's env config (EnvConfig keys; "
+                         "num_envs, seed and curriculum are set by the evaluation)")
     args = ap.parse_args(argv)
     from leeps_drake.config import override_config
     from leeps_drake.systems.policy import load_policy_checkpoint

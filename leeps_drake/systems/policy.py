@@ -28,7 +28,7 @@ class PolicyCheckpoint:
 
 def load_policy_checkpoint(path) -> PolicyCheckpoint:
     """Loads a teacher checkpoint (one clear ValueError if it is not one)."""
-    from leeps_drake.config import load_config
+    from leeps_drake.config import override_config
     from leeps_drake.env import EnvConfig
     from training.checkpoint import load_checkpoint
     from training.teacher import load_teacher
@@ -37,7 +37,7 @@ def load_policy_checkpoint(path) -> PolicyCheckpoint:
     env_text = payload.get("extra", {}).get("env_config")
     if env_text is None:
         raise ValueError(f"{path} holds no env_config: it was not written by training/train.py")
-    env_config = load_config(EnvConfig, overrides=env_text)
+    env_config = override_config(EnvConfig(), env_text, where=f"{path}'s env_config")
     return PolicyCheckpoint(path=path, teacher=load_teacher(path), env_config=env_config,
                             iteration=int(payload["iteration"]), samples=int(
                                 payload.get("runner_state", {}).get("total_samples", -1)))

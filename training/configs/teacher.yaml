@@ -38,11 +38,11 @@ env:
     # From iteration 44338 0.5 (was 1): at 1 a robot standing at the goal earned the full
     # exploration rate without the walking's penalties (~1.7 per second of episode over
     # iterations 44054-44253 against 3.6 per second of exploration at the cap), so every second
-    # saved by running past the cap paid ~1.9. The cap change at 34893 did not slow the
-    # robots: at iteration 44200, barrier d = 0 (16 episodes), they peaked at 1.6-2.3 m/s, hit
-    # the 0.2 m barrier at 1.2-2.1 m/s and 7 of 16 rolled over; successful ones reached the
-    # target after ~2.5 s of the 8. At 0.5 a second saved above the cap loses ~0.1 and the
-    # pay for walking at the cap is the best.
+    # saved by running past the cap paid ~1.7 (3.6 at the goal against 3.6 - 1.7 walking). The
+    # cap change at 34893 did not slow the robots: at iteration 44200, barrier d = 0 (16
+    # episodes), they peaked at 1.6-2.3 m/s, hit the 0.2 m barrier at 1.2-2.1 m/s and 7 of 16
+    # rolled over; successful ones reached the target after ~2.5 s of the 8. At 0.5 a second
+    # saved above the cap loses ~0.1 and the pay for walking at the cap is the best.
     near_goal_exploration: 0.5
   termination:
     # From iteration 44338 EP's limits: roll 1.5 rad (was 1.0; Euler roll grows with pitch on
