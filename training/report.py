@@ -1,6 +1,6 @@
 """The figures a training run is judged by, read from its progress.csv.
 
-    python -m training.report RUN_DIR [--since ITERATION] [--window 50]
+    python -m training.report RUN_DIR [--since ITERATION] [--until ITERATION] [--window 50]
 
 Prints samples, learn() wall time (restarts excluded), samples/s, the share of wall time in
 collection (simulation + policy inference in the workers) against the PPO update, and per
@@ -55,12 +55,16 @@ def _end_to_end(cols) -> list[str]:
             f"{samples / wall:.0f} samples/s (learn() was {learn / wall:.0%} of it)"]
 
 
-def report(run_dir: Path, since: int = 0, window: int = 50) -> str:
+def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = None) -> str:
+    """The figures of iterations since..until (both counted; until None: to the end)."""
     cols = {k: np.asarray(v) for k, v in read_progress(run_dir / "progress.csv").items()}
     keep = cols["iteration"] >= since
+    if until is not None:
+        keep &= cols["iteration"] <= until
     cols = {k: v[keep] for k, v in cols.items()}
     if not keep.any():
-        raise ValueError(f"no iterations at or after {since} in {run_dir / 'progress.csv'}")
+        span = f"from {since}" + ("" if until is None else f" to {until}")
+        raise ValueError(f"no iterations {span} in {run_dir / 'progress.csv'}")
     # An iteration over 20x the median took a pause (kill -STOP while benchmarking): its
     # excess is taken out of the wall time.
     it_s = cols["collection_time"] + cols["update_time"]
@@ -116,12 +120,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--since", type=int, default=0, help="first iteration counted")
+    ap.add_argument("--until", type=int, default=None, help="last iteration counted")
     ap.add_argument("--window", type=int, default=50)
     args = ap.parse_args(argv)
     if not (args.run_dir / "progress.csv").is_file():
         raise SystemExit(f"report: error: no progress.csv in {args.run_dir}")
     try:
-        print(report(args.run_dir, args.since, args.window))
+        print(report(args.run_dir, args.since, args.window, args.until))
     except ValueError as e:
         raise SystemExit(f"report: error: {e}")
 

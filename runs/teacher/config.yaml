@@ -67,12 +67,12 @@ env:
     task: 10.0
     termination: -10.0
     torques: -0.0001
-    trunk_collision: -1.0
+    trunk_collision: 0.0
   reward_params:
     stall_speed: 0.1
     exploration_speed_cap: 1.2
     near_goal: 0.5
-    near_goal_exploration: 0.5
+    near_goal_exploration: 1.0
     max_contact_force: 100.0
     max_stance: 0.5
     min_swing: 0.15
@@ -85,11 +85,11 @@ env:
     yaw_noise: 0.3
     joint_noise: 0.1
   termination:
-    max_roll: 1.5
+    max_roll: 1.0
     max_pitch: 1.5
     min_base_height: 0.08
     lateral_margin: 1.5
-    trunk_contact: false
+    trunk_contact: true
   curriculum:
     kinds: [flat, rough, slope, stairs, rock_jumbles, stepping_stones, tunnel, barrier,
       gap, log_bridge]

@@ -33,3 +33,8 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
     assert row.split("|")[5].strip() == "2.3 min, 0.00M"
     assert row.split("|")[6].strip() == "2.7 min, 0.00M"
     assert row.split("|")[9].strip() == "3"
+    # A phase: iterations 5..12 only (8 of 100 samples, none past 0.8 yet).
+    part = report(tmp_path, since=5, until=12, window=4)
+    assert "iterations 5..12: 0.00M samples" in part
+    row = next(line for line in part.splitlines() if line.startswith("| flat"))
+    assert row.split("|")[5].strip() == "--"

@@ -30,27 +30,20 @@ env:
     # 14 of 32, 7 at the first steps up at 0.5-1.4 m/s, 6 just past the foot of the flight down
     # at 0.8-2.2 m/s). A 6-6.6 m course needs ~1.1 m/s to be at the target at 6 s.
     exploration: 3.6
-    # From iteration 44338 trunk contact does not end an episode (termination below) and costs
-    # this per second instead, as much as a thigh or calf touching (collision).
-    trunk_collision: -1.0
   reward_params:
     exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
-    # From iteration 44338 0.5 (was 1): at 1 a robot standing at the goal earned the full
-    # exploration rate without the walking's penalties (~1.7 per second of episode over
-    # iterations 44054-44253 against 3.6 per second of exploration at the cap), so every second
-    # saved by running past the cap paid ~1.7 (3.6 at the goal against 3.6 - 1.7 walking). The
-    # cap change at 34893 did not slow the robots: at iteration 44200, barrier d = 0 (16
-    # episodes), they peaked at 1.6-2.3 m/s, hit the 0.2 m barrier at 1.2-2.1 m/s and 7 of 16
-    # rolled over; successful ones reached the target after ~2.5 s of the 8. At 0.5 a second
-    # saved above the cap loses ~0.1 and the pay for walking at the cap is the best.
-    near_goal_exploration: 0.5
-  termination:
-    # From iteration 44338 EP's limits: roll 1.5 rad (was 1.0; Euler roll grows with pitch on
-    # a climb) and no end on trunk contact (climbs brush the trunk over a barrier's edge).
-    # Evaluated on iteration 44200 before any training under them (barrier d = 0, 16
-    # episodes): success 0.44 -> 0.50, median distance 0.88 -> 0.38 m; at d = 0.2 still 0.00.
-    max_roll: 1.5
-    trunk_contact: false
+    # Iterations 44338-50991 ran with near_goal_exploration 0.5 (1 before and after), EP's
+    # termination (roll 1.5 rad, trunk contact does not end an episode) and trunk_collision -1
+    # per second. Why: at iteration 44200 (barrier d = 0, 16 episodes) the robots peaked at
+    # 1.6-2.3 m/s, hit the 0.2 m barrier at 1.2-2.1 m/s and 7 of 16 rolled over; with
+    # exploration 1 inside near_goal a robot at the goal earned the full rate without the
+    # walking penalties (~1.7 per second), so every second saved past the cap paid ~1.7.
+    # Result at 50992 (training/evaluate.py at d = 0.5): median peak speeds 0.2-0.4 m/s lower
+    # (16 episodes: stairs 2.13 -> 1.79, slope 2.34 -> 1.96 m/s); success mixed, stairs lower:
+    # on the 16-episode grid's seeds rough 0.81, slope 0.75, stairs 0.38 (42693: 0.75, 0.62,
+    # 0.50), on 32 other episodes (--num-envs 16) 0.72, 0.56, 0.34. Tunnel d = 0.5 rose to 0.94
+    # only because trunk contact no longer ended episodes (0.22 under the old rules: the robots
+    # scraped the roof). Reverted at 50992.
   curriculum:
     # Blocks of envs per kind (4 each); every env starts at level 0 (difficulty 0). Until
     # 5.4M samples only the walking kinds trained: with all ten from the start (first 1.7M
