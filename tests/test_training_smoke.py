@@ -144,6 +144,7 @@ def test_evaluate_set_changes_the_env_and_rejects_unknown_keys(smoke_run, tmp_pa
                               "--episodes-out", str(episodes)])
     result = json.loads(out.read_text())
     assert result["overrides"] == "{episode_length: 1.0, task_start: 0.5}"
+    assert (result["num_envs"], result["seed"]) == (1, evaluate_mod.EVAL_SEED)
     assert json.loads(episodes.read_text())["t_end"] == pytest.approx(1.0)  # not 8 s
     out.unlink()
     with pytest.raises(SystemExit, match="bad config in --set overrides.*no_such_key"):

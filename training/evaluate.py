@@ -15,6 +15,10 @@ find out why a terrain stalls. --set merges YAML over the checkpoint's env confi
 the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}}"); the
 evaluation sets num_envs, seed and the curriculum itself, and keys that change the observation
 sizes (control_dt, history_length, scan) do not fit the policy.
+
+The episodes are drawn in rounds of --num-envs envs (round r: env seed 123 + r), so two
+evaluations see the same episodes only with the same --num-envs (the first k episodes of a run
+with more --episodes are those of one with k); the JSON records num_envs and seed.
 """
 import argparse
 import dataclasses
@@ -30,8 +34,12 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 
+EVAL_SEED = 123  # env seed of the first round of envs
+
+
 def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
-             seed: int = 123, stochastic: bool = False, details: list | None = None) -> dict:
+             seed: int = EVAL_SEED, stochastic: bool = False,
+             details: list | None = None) -> dict:
     """The first episode of every env counts (envs that fail early would otherwise finish
     more episodes than the ones that run the full 8 s). stochastic: add the policy's Gaussian
     noise to its mean action. details: if given, receives one dict per episode (EPISODE_FIELDS)."""
@@ -206,6 +214,7 @@ def main(argv=None):
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
                                         "stochastic": args.stochastic,
+                                        "num_envs": args.num_envs, "seed": EVAL_SEED,
                                         "overrides": args.overrides, "results": rows},
                                        indent=1))
 
