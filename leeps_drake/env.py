@@ -111,6 +111,10 @@ class LeepsEnv:
         self.last_action = np.zeros((n, 12))
         self.foot_force = np.zeros((n, 4, 3))
         self.body_contact = np.zeros((n, 2), bool)
+        # The trunk-contact termination mask: a view of body_contact[:, 0], or all False when
+        # trunk contact does not end episodes (no per-step array either way).
+        self._trunk_ends = (self.body_contact[:, 0] if config.termination.trunk_contact
+                            else np.zeros(n, bool))
         self.foot_pos = np.zeros((n, 4, 3))
         self.contact_time = np.zeros((n, 4))
         self.air_time = np.zeros((n, 4))
@@ -264,7 +268,7 @@ class LeepsEnv:
         # episode is cut like a time-out (no penalty, no demotion) and counted.
         broken = failed | ~np.logical_and.reduce(np.isfinite(self._qv), axis=1)
         # In END_REASONS[1:] order (broken, body_contact, tilt, low_base, off_course).
-        self._causes = [broken, self.body_contact[:, 0] & tc.trunk_contact,
+        self._causes = [broken, self._trunk_ends,
                         (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
                         p[:, 2] - ground < tc.min_base_height, lateral > tc.lateral_margin]
         terminated = ~broken & np.logical_or.reduce(self._causes[1:])

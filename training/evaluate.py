@@ -16,7 +16,7 @@ the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}
 evaluation sets num_envs, seed and the curriculum itself, and keys that change the observation
 sizes (control_dt, history_length, scan) do not fit the policy.
 
-The episodes are drawn in rounds of --num-envs envs (round r: env seed 123 + r), so two
+The episodes are drawn in rounds of --num-envs envs (round r: env seed EVAL_SEED + r), so two
 evaluations see the same episodes only with the same --num-envs (the first k episodes of a run
 with more --episodes are those of one with k); the JSON records num_envs and seed.
 """

@@ -35,9 +35,10 @@ env:
     # Iterations 44338-50991 ran with near_goal_exploration 0.5 (1 before and after), EP's
     # termination (roll 1.5 rad, trunk contact does not end an episode) and trunk_collision -1
     # per second. Why: at iteration 44200 (barrier d = 0, 16 episodes) the robots peaked at
-    # 1.6-2.3 m/s, hit the 0.2 m barrier at 1.2-2.1 m/s and 7 of 16 rolled over; with
-    # exploration 1 inside near_goal a robot at the goal earned the full rate without the
-    # walking penalties (~1.7 per second), so every second saved past the cap paid ~1.7.
+    # 1.6-2.3 m/s; under EP's termination 6 of 16 ended by tilt (roll 1.5-1.7 rad, at
+    # 0.8-2.1 m/s), under the run's own 9 of 16; with exploration 1 inside near_goal a robot
+    # at the goal earned the full rate without the walking penalties (~1.7 per second), so
+    # every second saved past the cap paid ~1.7.
     # Result at 50992 (training/evaluate.py at d = 0.5): median peak speeds 0.2-0.4 m/s lower
     # (16 episodes: stairs 2.13 -> 1.79, slope 2.34 -> 1.96 m/s); success mixed, stairs lower:
     # on the 16-episode grid's seeds rough 0.81, slope 0.75, stairs 0.38 (42693: 0.75, 0.62,
