@@ -50,7 +50,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
     teacher = checkpoint.teacher
-    std = teacher.actor_critic.log_std.detach().exp()
+    std = teacher.actor_critic.action_std().detach()
     noise = torch.Generator().manual_seed(seed)
     successes, traversed, distance, reasons = [], [], [], []
     round_ = 0

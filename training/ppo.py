@@ -217,6 +217,7 @@ class PPO:
                 loss = loss + roa_coef * reg
                 metrics["roa_reg"] = reg.item()
             self._step(self.optimizer, self.actor_critic, loss)
+            self.actor_critic.floor_log_std_()  # a projected step: log_std >= the floor
 
             if self.estimator is not None:
                 estimator_loss = self.estimator.loss(batch.obs)
@@ -228,7 +229,7 @@ class PPO:
 
         result = {k: v / num_batches for k, v in sums.items()}
         result["learning_rate"] = self.learning_rate
-        result["action_std"] = self.actor_critic.log_std.exp().mean().item()
+        result["action_std"] = self.actor_critic.action_std().mean().item()
         if cfg.roa.enabled:
             result["roa_coef"] = roa_coef
         if self.uses_adapted_latent(iteration):

@@ -45,6 +45,10 @@ class PolicyConfig:
     critic_hidden: list[int] = field(default_factory=lambda: [512, 256, 128])
     activation: str = "elu"
     init_noise_std: float = 1.0  # initial action std [action units] (LG/EP: 1.0)
+    # > 0: the action std never falls below this [action units]: the forward pass clamps the
+    # learnable log-std to it, and PPO raises log_std back to it after every step (so the std
+    # moves freely above the floor); 0: no floor (LG/EP).
+    min_noise_std: float = 0.0
 
 
 class Evaluation(NamedTuple):
@@ -97,6 +101,9 @@ class TeacherActorCritic(nn.Module):
         critic_size = sum(group_size(obs_sizes, g, "critic") for g in self.critic_groups)
         self.critic = mlp(critic_size, cfg.critic_hidden, 1, cfg.activation)
         self.log_std = nn.Parameter(torch.full((num_actions,), math.log(cfg.init_noise_std)))
+        if cfg.min_noise_std < 0:
+            raise ValueError(f"policy.min_noise_std must be >= 0, got {cfg.min_noise_std}")
+        self._min_log_std = math.log(cfg.min_noise_std) if cfg.min_noise_std > 0 else None
 
     # ----------------------------------------------------------------------------- actor inputs
     def latent_sizes(self) -> dict[str, int]:
@@ -130,10 +137,23 @@ class TeacherActorCritic(nn.Module):
         return compose_actor_input(obs, self.state_groups, self.priv_group, priv, latents)
 
     # ------------------------------------------------------------------------------- policy API
+    def action_std(self) -> torch.Tensor:
+        """(A,) the action std: exp(log_std), at least min_noise_std."""
+        if self._min_log_std is None:
+            return self.log_std.exp()
+        return self.log_std.clamp(min=self._min_log_std).exp()
+
+    @torch.no_grad()
+    def floor_log_std_(self) -> None:
+        """Raise log_std to the floor in place (after an optimizer step), so the std can
+        move freely above min_noise_std and never sits frozen below it."""
+        if self._min_log_std is not None:
+            self.log_std.clamp_(min=self._min_log_std)
+
     def distribution(self, obs: Obs, priv: torch.Tensor | None = None,
                      z: torch.Tensor | None = None) -> Normal:
         mean = self.actor(self.actor_input(obs, priv, z))
-        std = self.log_std.exp().expand_as(mean)
+        std = self.action_std().expand_as(mean)
         return Normal(mean, std, validate_args=False)
 
     def act(self, obs: Obs, priv: torch.Tensor | None = None, z: torch.Tensor | None = None

@@ -51,6 +51,23 @@ def test_teacher_shapes(modules):
     assert ac.encode_perception(obs).shape == (N, 48)
 
 
+def test_min_noise_std_floors_the_action_std():
+    """Below the floor the std is the floor and PPO's gradient on log_std is zero; above it
+    the learned std is untouched."""
+    torch.manual_seed(0)
+    ac = TeacherActorCritic(SIZES, A, PolicyConfig(init_noise_std=0.1, min_noise_std=0.2))
+    obs = random_obs(SIZES, N)
+    std = ac.act(obs)[3]
+    assert torch.allclose(std, torch.full((N, A), 0.2))
+    ev = ac.evaluate(obs, torch.zeros(N, A))
+    ev.log_prob.sum().backward()
+    assert torch.count_nonzero(ac.log_std.grad) == 0
+    above = TeacherActorCritic(SIZES, A, PolicyConfig(init_noise_std=0.3, min_noise_std=0.2))
+    assert torch.allclose(above.act(obs)[3], torch.full((N, A), 0.3))
+    with pytest.raises(ValueError, match="min_noise_std"):
+        TeacherActorCritic(SIZES, A, PolicyConfig(min_noise_std=-0.1))
+
+
 def test_overrides_replace_the_true_inputs(modules):
     ac, _, _, _ = modules
     obs = random_obs(SIZES, N)

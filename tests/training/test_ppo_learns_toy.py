@@ -1,5 +1,7 @@
 """PPO raises the return on the toy point-mass env within a few seconds."""
 import csv
+import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -33,3 +35,20 @@ def test_roa_and_estimator_iteration_runs(tmp_path):
     assert float(row["Loss/estimator_loss"]) > 0 and float(row["Loss/roa_reg"]) >= 0
     assert float(row["roa_coef"]) == pytest.approx(0.02)  # iteration 2 of the [0, 0.1, 0, 10] ramp
     assert float(row["Loss/adaptation_loss"]) >= 0  # iteration 2 is an adaptation iteration
+
+
+def test_min_noise_std_holds_through_ppo_updates(tmp_path):
+    """A policy whose learned std (0.5) starts below the floor (0.9) acts with the floor, and
+    every PPO step ends with log_std projected up to >= log(0.9): the parameter does not sit
+    frozen below the floor (where the clamp passes no gradient)."""
+    env_cfg = ToyEnvConfig(num_envs=16, seed=3)
+    cfg = toy_teacher_config(env_cfg, seed=3, num_steps_per_env=8)
+    cfg = dataclasses.replace(cfg, policy=dataclasses.replace(cfg.policy, min_noise_std=0.9,
+                                                                init_noise_std=0.5),
+                              ppo=dataclasses.replace(cfg.ppo, entropy_coef=0.0))
+    runner = OnPolicyRunner(ToyPointMassEnv(env_cfg), cfg, tmp_path)
+    runner.learn(10)
+    rows = list(csv.DictReader((tmp_path / "progress.csv").open()))
+    assert min(float(r["action_std"]) for r in rows) >= 0.9 - 1e-6
+    log_std = runner.actor_critic.log_std.detach()
+    assert bool((log_std >= math.log(0.9) - 1e-6).all())

@@ -30,6 +30,13 @@ env:
     # 14 of 32, 7 at the first steps up at 0.5-1.4 m/s, 6 just past the foot of the flight down
     # at 0.8-2.2 m/s). A 6-6.6 m course needs ~1.1 m/s to be at the target at 6 s.
     exploration: 3.6
+    # From runs/teacher2 (branched from teacher.pt, iteration 24413) -5 (default -1). On flat
+    # ground (8 episodes, t = 0.5-3 s) teacher.pt walked with a constant lean, mean roll -0.30
+    # rad in every episode (-0.24 at iteration 54845), at 1.5-1.6 m/s; at -1 the lean cost
+    # ~0.12 per second against 2.6 of exploration (iterations 54000-54799: orientation -0.65,
+    # exploration +14.8 per 5.6 s episode). Stairs d = 0.5 failures at 54845 included a robot
+    # standing still on the steps at roll -0.47 for the last 5 s.
+    orientation: -5.0
   reward_params:
     exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
     # Iterations 44338-50991 ran with near_goal_exploration 0.5 (1 before and after), EP's
@@ -87,6 +94,14 @@ teacher:
     # much wall time per sample as the simulation (0.4-0.6 s per 960-sample iteration).
     actor_hidden: [256, 128, 64]
     critic_hidden: [256, 128, 64]
+    # From runs/teacher2 (branched from teacher.pt, iteration 24413): the action std stays
+    # >= 0.3, its value at 24413. In runs/teacher, with no floor and no entropy bonus, the std
+    # fell 0.30 -> 0.13 from 24413 to 54845 while the KL per iteration rose 0.036 -> 0.094
+    # (means over the 100-150 iterations before each), and everything measured got worse:
+    # 32 episodes at d = 0.5 (same seeds) rough 0.81 -> 0.56, slope 0.81 -> 0.72, stairs
+    # 0.66 -> 0.25; mean training levels (iterations 24000-24799 against 54000-54799) barrier
+    # 0.5 -> 0.2, gap 1.1 -> 0.9, tunnel 3.6 -> 3.1, log bridge 2.9 -> 1.7, stones 1.1 -> 0.9.
+    min_noise_std: 0.3
   ppo:
     # 48: A/B flat sprints from scratch (runs/flat_sprint vs runs/flat_sprint48): 1205 vs
     # 1688 samples/s, 90% flat success at 10.8 vs 7.0 min (0.78M vs 0.69M samples).
