@@ -39,7 +39,7 @@ def run(ckpt, curriculum_state, num_envs: int, robots_per_world: int, steps: int
     env.curriculum.kind_index[:n] = curriculum_state["kind_index"][:n]
     env.curriculum.levels[:n] = curriculum_state["levels"][:n]
     teacher = ckpt.teacher
-    std = teacher.actor_critic.log_std.detach().exp()
+    std = teacher.actor_critic.action_std().detach()
     noise = torch.Generator().manual_seed(seed)
     poured = [0.0]
     set_tile = EnvWorld.set_tile
