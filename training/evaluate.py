@@ -102,6 +102,8 @@ EPISODE_FIELDS = {
     "speed_max": "[m/s] peak horizontal base speed over the episode, its end included",
     "roll_max": "[rad] peak |Euler roll|, likewise",
     "pitch_max": "[rad] peak |Euler pitch|, likewise",
+    "roll_mean": "[rad] mean Euler roll (signed) over the episode's steps: a constant lean",
+    "pitch_mean": "[rad] mean Euler pitch (signed), likewise",
     "friction": "the episode's friction",
     "motor_strength": "mean of its 12 motor strength scales",
     "latency": "[control steps] its action latency",
@@ -124,16 +126,19 @@ class _EpisodeTrack:
                         env.added_mass.copy())
         self.steps = np.zeros(n, int)
         self.peak = np.zeros((n, 3))  # speed, |roll|, |pitch|
+        self.tilt_sum = np.zeros((n, 2))  # signed roll, pitch summed over the steps
 
     @staticmethod
     def _now(q, v) -> np.ndarray:
-        """(N, 3) horizontal speed, |roll|, |pitch| of states q (N, 19), v (N, 18)."""
+        """(N, 3) horizontal speed, roll, pitch (signed) of states q (N, 19), v (N, 18)."""
         from leeps_drake.observations import quat_to_matrix, roll_pitch_of
         roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
-        return np.stack([np.linalg.norm(v[:, 3:5], axis=1), np.abs(roll), np.abs(pitch)], axis=1)
+        return np.stack([np.linalg.norm(v[:, 3:5], axis=1), roll, pitch], axis=1)
 
     def before_step(self, env):
-        np.maximum(self.peak, self._now(env.q_full, env.v_full), out=self.peak)
+        now = self._now(env.q_full, env.v_full)
+        self.tilt_sum += now[:, 1:]
+        np.maximum(self.peak, np.abs(now), out=self.peak)
         self.steps += 1
 
     def row(self, env, i, kind, difficulty, reasons) -> dict:
@@ -141,8 +146,9 @@ class _EpisodeTrack:
         nq = env.q_full.shape[1]
         end = env.last_end_state[i:i + 1]
         q, v = end[:, :nq], end[:, nq:]
-        now = self._now(q, v)[0]
+        now = np.abs(self._now(q, v)[0])
         speed, roll, pitch = np.maximum(self.peak[i], now)
+        roll_mean, pitch_mean = self.tilt_sum[i] / max(self.steps[i], 1)
         mu, ms, lat, mass = (float(f[i]) for f in self.factors)
         return {"kind": kind, "difficulty": difficulty, "success": bool(env.last_success[i]),
                 "ended": reasons[env.last_end_reason[i]],
@@ -152,6 +158,7 @@ class _EpisodeTrack:
                 "x_end": _finite(q[0, 4]), "z_end": _finite(q[0, 6]),
                 "speed_end": _finite(now[0]), "speed_max": _finite(speed),
                 "roll_max": _finite(roll), "pitch_max": _finite(pitch),
+                "roll_mean": _finite(roll_mean), "pitch_mean": _finite(pitch_mean),
                 "friction": mu, "motor_strength": ms, "latency": int(lat), "added_mass": mass}
 
 
