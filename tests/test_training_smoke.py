@@ -87,27 +87,6 @@ def test_evaluate_reports_a_success_rate(smoke_run):
     assert r["ended"] and set(r["ended"]) <= set(END_REASONS)
 
 
-def test_episode_track_mean_roll_is_a_constant_lean():
-    """A base held at roll +0.3 rad for 4 steps, then -0.1 for 1: roll_mean 0.22, roll_max
-    0.3 (the peak of |roll|), pitch 0."""
-    from types import SimpleNamespace
-    n = 2
-    env = SimpleNamespace(num_envs=n, friction=np.ones(n), motor_strength=np.ones((n, 12)),
-                          latency=np.zeros(n, int), added_mass=np.zeros(n),
-                          q_full=np.zeros((n, 19)), v_full=np.zeros((n, 18)))
-    track = evaluate_mod._EpisodeTrack(env)
-
-    def hold(roll):
-        env.q_full[:, 0:4] = [np.cos(roll / 2), np.sin(roll / 2), 0.0, 0.0]  # w, x, y, z
-        track.before_step(env)
-    for _ in range(4):
-        hold(0.3)
-    hold(-0.1)
-    roll_mean, pitch_mean = track.tilt_sum[0] / track.steps[0]
-    assert roll_mean == pytest.approx(0.22) and pitch_mean == pytest.approx(0.0, abs=1e-12)
-    assert track.peak[0, 1] == pytest.approx(0.3)
-
-
 def test_evaluate_episode_details_agree_with_the_summary(smoke_run, tmp_path):
     import json
 
@@ -124,7 +103,6 @@ def test_evaluate_episode_details_agree_with_the_summary(smoke_run, tmp_path):
         assert e["ended"] != "time_out" or e["t_end"] == pytest.approx(
             ckpt.env_config.episode_length)  # the first episode's length, not a later one's
         assert e["speed_max"] >= e["speed_end"] >= 0.0 and e["roll_max"] >= 0.0
-        assert abs(e["roll_mean"]) <= e["roll_max"] and abs(e["pitch_mean"]) <= e["pitch_max"]
         assert 0.6 <= e["friction"] <= 1.5 and e["latency"] in (0, 1)
     out = tmp_path / "episodes.jsonl"
     evaluate_mod.main(["--policy", str(smoke_run / "last.pt"), "--kinds", "flat",

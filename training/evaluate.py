@@ -10,8 +10,8 @@ per env; --stochastic adds the policy's Gaussian noise to that mean. Success = t
 within the env's success_radius (0.5 m) of the target. Prints a markdown table (with the median
 final distance to the target and why episodes ended: the time limit, a broken simulation, or
 a termination cause) and writes JSON; --episodes-out adds one JSON line per episode (how, when
-and where it ended, peak speed and tilt, its randomization: EPISODE_FIELDS), the figures to
-find out why a terrain stalls. --set merges YAML over the checkpoint's env config, to evaluate
+and where it ended, peak speed and tilt, mean tilt, its randomization: EPISODE_FIELDS), the
+figures to find out why a terrain stalls. --set merges YAML over the checkpoint's env config, to evaluate
 the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}}"); the
 evaluation sets num_envs, seed and the curriculum itself, and keys that change the observation
 sizes (control_dt, history_length, scan) do not fit the policy.
@@ -102,7 +102,8 @@ EPISODE_FIELDS = {
     "speed_max": "[m/s] peak horizontal base speed over the episode, its end included",
     "roll_max": "[rad] peak |Euler roll|, likewise",
     "pitch_max": "[rad] peak |Euler pitch|, likewise",
-    "roll_mean": "[rad] mean Euler roll (signed) over the episode's steps: a constant lean",
+    "roll_mean": "[rad] mean Euler roll (signed) of the states before each step (the end "
+                 "state left out): a constant lean",
     "pitch_mean": "[rad] mean Euler pitch (signed), likewise",
     "friction": "the episode's friction",
     "motor_strength": "mean of its 12 motor strength scales",
@@ -117,7 +118,7 @@ def _finite(x: float) -> float | None:
 
 
 class _EpisodeTrack:
-    """Per-env peaks of the running first episode, for evaluate(details=...)."""
+    """Per-env peaks and mean tilt of the running first episode, for evaluate(details=...)."""
 
     def __init__(self, env):
         n = env.num_envs
@@ -178,7 +179,7 @@ def main(argv=None):
                     help="add the policy's Gaussian noise to its mean action")
     ap.add_argument("--episodes-out", type=Path, default=None,
                     help="write one JSON line per episode (how and where it ended, peak speed "
-                         "and tilt, the episode's randomization) to this file")
+                         "and tilt, mean tilt, the episode's randomization) to this file")
     ap.add_argument("--set", dest="overrides", default=None,
                     help="YAML merged over the checkpoint's env config (EnvConfig keys; "
                          "num_envs, seed and curriculum are set by the evaluation)")

@@ -68,6 +68,30 @@ def test_min_noise_std_floors_the_action_std():
         TeacherActorCritic(SIZES, A, PolicyConfig(min_noise_std=-0.1))
 
 
+def test_floored_std_still_rises_and_is_projected_back():
+    """At the floor, a step that raises the std raises it above the floor; a step that lowers
+    it goes below, and floor_log_std_ brings log_std back to the floor."""
+    import math
+    ac = TeacherActorCritic(SIZES, A, PolicyConfig(init_noise_std=0.2, min_noise_std=0.2))
+    opt = torch.optim.SGD([ac.log_std], lr=0.1)
+    floor = math.log(0.2)
+    for sign in (-1.0, 1.0):  # maximize the std, then minimize it
+        opt.zero_grad()
+        (sign * ac.action_std().sum()).backward()
+        opt.step()
+        ac.floor_log_std_()
+        if sign < 0:
+            assert bool((ac.log_std > floor + 1e-3).all())
+        else:
+            assert torch.allclose(ac.log_std, torch.full((A,), floor))
+    for _ in range(3):  # from the floor, further downward steps stay at the floor
+        opt.zero_grad()
+        ac.action_std().sum().backward()
+        opt.step()
+        ac.floor_log_std_()
+    assert torch.allclose(ac.log_std.detach(), torch.full((A,), floor))
+
+
 def test_overrides_replace_the_true_inputs(modules):
     ac, _, _, _ = modules
     obs = random_obs(SIZES, N)

@@ -39,8 +39,8 @@ def test_roa_and_estimator_iteration_runs(tmp_path):
 
 def test_min_noise_std_holds_through_ppo_updates(tmp_path):
     """A policy whose learned std (0.5) starts below the floor (0.9) acts with the floor, and
-    every PPO step ends with log_std projected up to >= log(0.9): the parameter does not sit
-    frozen below the floor (where the clamp passes no gradient)."""
+    PPO's updates leave log_std projected up to >= log(0.9): the parameter does not sit frozen
+    below the floor (where the clamp passes no gradient)."""
     env_cfg = ToyEnvConfig(num_envs=16, seed=3)
     cfg = toy_teacher_config(env_cfg, seed=3, num_steps_per_env=8)
     cfg = dataclasses.replace(cfg, policy=dataclasses.replace(cfg.policy, min_noise_std=0.9,

@@ -32,8 +32,9 @@ env:
     exploration: 3.6
     # From runs/teacher2 (branched from teacher.pt, iteration 24413) -5 (default -1). On flat
     # ground (8 episodes, t = 0.5-3 s) teacher.pt walked with a constant lean, mean roll -0.30
-    # rad in every episode (-0.24 at iteration 54845), at 1.5-1.6 m/s; at -1 the lean cost
-    # ~0.12 per second against 2.6 of exploration (iterations 54000-54799: orientation -0.65,
+    # rad in every episode (-0.24 at iteration 54845), at 1.5-1.6 m/s; at -1 a 0.3 rad lean
+    # costs sin^2(0.3) ~ 0.09 per second, and the whole orientation term averaged ~0.12 per
+    # second against ~2.6 of exploration (iterations 54000-54799: orientation -0.65,
     # exploration +14.8 per 5.6 s episode). Stairs d = 0.5 failures at 54845 included a robot
     # standing still on the steps at roll -0.47 for the last 5 s.
     orientation: -5.0
@@ -94,13 +95,15 @@ teacher:
     # much wall time per sample as the simulation (0.4-0.6 s per 960-sample iteration).
     actor_hidden: [256, 128, 64]
     critic_hidden: [256, 128, 64]
-    # From runs/teacher2 (branched from teacher.pt, iteration 24413): the action std stays
-    # >= 0.3, its value at 24413. In runs/teacher, with no floor and no entropy bonus, the std
-    # fell 0.30 -> 0.13 from 24413 to 54845 while the KL per iteration rose 0.036 -> 0.094
-    # (means over the 100-150 iterations before each), and everything measured got worse:
-    # 32 episodes at d = 0.5 (same seeds) rough 0.81 -> 0.56, slope 0.81 -> 0.72, stairs
-    # 0.66 -> 0.25; mean training levels (iterations 24000-24799 against 54000-54799) barrier
-    # 0.5 -> 0.2, gap 1.1 -> 0.9, tunnel 3.6 -> 3.1, log bridge 2.9 -> 1.7, stones 1.1 -> 0.9.
+    # From runs/teacher2 (branched from teacher.pt, iteration 24413): every joint's action std
+    # stays >= 0.3. At 24413 the 12 stds were 0.16-0.62 (mean 0.295; 8 of 12 below 0.3, raised
+    # at the branch: mean 0.345). In runs/teacher, with no floor and no entropy bonus, the mean
+    # std fell 0.30 -> 0.13 from 24413 to 54845 (per joint 0.03-0.40, three hips at 0.03-0.05)
+    # while the KL per iteration rose 0.036 -> 0.094 (means over the 100-150 iterations before
+    # each), and everything measured got worse: 32 episodes at d = 0.5 (same seeds) rough
+    # 0.81 -> 0.56, slope 0.81 -> 0.72, stairs 0.66 -> 0.25; mean training levels (iterations
+    # 24000-24799 against 54000-54799) barrier 0.5 -> 0.2, gap 1.1 -> 0.9, tunnel 3.6 -> 3.1,
+    # log bridge 2.9 -> 1.7, stones 1.1 -> 0.9.
     min_noise_std: 0.3
   ppo:
     # 48: A/B flat sprints from scratch (runs/flat_sprint vs runs/flat_sprint48): 1205 vs

@@ -1,0 +1,37 @@
+"""training/evaluate.py's per-episode record on hand-built states (no policy, no Drake)."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from training import evaluate as evaluate_mod
+
+END_REASONS = ["time_out", "broken", "body_contact", "tilt", "low_base", "off_course"]
+
+
+def rolled(q: np.ndarray, roll: float) -> np.ndarray:
+    q[:, 0:4] = [np.cos(roll / 2), np.sin(roll / 2), 0.0, 0.0]  # w, x, y, z: about base x
+    return q
+
+
+def test_episode_record_mean_roll_is_a_constant_lean():
+    """Held at roll +0.3 rad for 4 steps, then -0.1 for 1, the episode's record has roll_mean
+    0.22 and pitch_mean 0 (means over the states before each step), roll_max 0.3 (the peak
+    |roll|, its end state included)."""
+    n = 2
+    env = SimpleNamespace(num_envs=n, friction=np.ones(n), motor_strength=np.ones((n, 12)),
+                          latency=np.zeros(n, int), added_mass=np.zeros(n),
+                          q_full=np.zeros((n, 19)), v_full=np.zeros((n, 18)),
+                          cfg=SimpleNamespace(control_dt=0.02))
+    track = evaluate_mod._EpisodeTrack(env)
+    for roll in [0.3, 0.3, 0.3, 0.3, -0.1]:
+        rolled(env.q_full, roll)
+        track.before_step(env)
+    env.last_end_state = np.concatenate([rolled(np.zeros((n, 19)), -0.2), env.v_full], axis=1)
+    env.last_success, env.last_end_reason = np.zeros(n, bool), np.zeros(n, int)
+    env.last_traversed, env.last_distance = np.ones(n), np.ones(n)
+    row = track.row(env, 0, "flat", 0.0, END_REASONS)
+    assert set(row) == set(evaluate_mod.EPISODE_FIELDS)
+    assert row["roll_mean"] == pytest.approx(0.22)
+    assert row["pitch_mean"] == pytest.approx(0.0, abs=1e-12)
+    assert row["roll_max"] == pytest.approx(0.3) and row["t_end"] == pytest.approx(0.1)
