@@ -23,7 +23,7 @@ from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig, 
 from leeps_drake.contacts import foot_forces_from_generalized, step_start_pose
 from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
-from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT
+from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.systems.scan_dots import (apex_scan, sample_maps, scan_index, scan_points,
@@ -127,6 +127,8 @@ class LeepsEnv:
         self._qi = np.arange(7, NQ)  # joints in the robot layout (env_instance.EnvWorld)
         self._vi = np.arange(6, NV)
         self._pd = config.scene.pd
+        self._q_soft_limits = rew.soft_joint_limits(Q_LOWER, Q_UPPER,
+                                                    config.reward_params.soft_dof_pos_limit)
         self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
         if config.depth_enabled:
@@ -283,7 +285,8 @@ class LeepsEnv:
             t=self.t, episode_length=cfg.episode_length, task_start=cfg.task_start, base_pos=p,
             base_vel=v_w, base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
             gravity_b=-R[:, 2, :], goal=self.goal, goal_dist=d_goal, q=q_j, qd=qd_j,
-            q_default=DEFAULT_Q, action=actions, last_action=self.last_action, torque=torque,
+            q_default=DEFAULT_Q, q_soft_limits=self._q_soft_limits, action=actions,
+            last_action=self.last_action, torque=torque,
             foot_force=self.foot_force, foot_contact=contact, foot_vel=foot_vel,
             foot_on_edge=on_edge, contact_time=self.contact_time,
             air_time_at_touchdown=air_at_td, touchdown=touchdown,

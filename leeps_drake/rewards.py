@@ -15,6 +15,7 @@ import numpy as np
 from leeps_drake.observations import clip, norm
 
 REWARDS: dict[str, Callable] = {}
+HIPS = [0, 3, 6, 9]  # the hip (abduction) joints in policy order (robot.JOINT_NAMES)
 PER_STEP: set[str] = set()
 
 
@@ -43,6 +44,7 @@ class StepData:
     q: np.ndarray  # (N, 12) joint angles, policy order
     qd: np.ndarray  # (N, 12) joint rates, policy order
     q_default: np.ndarray  # (12,)
+    q_soft_limits: np.ndarray  # (2, 12) [rad] soft lower and upper joint limits
     action: np.ndarray  # (N, 12) this step's action
     last_action: np.ndarray  # (N, 12) previous step's action
     torque: np.ndarray  # (N, 12) [N*m] PD torque estimate at the end of the step
@@ -74,6 +76,16 @@ class RewardParams:
     max_contact_force: float = 100.0  # [N] per foot before the contact-force penalty
     max_stance: float = 0.5  # [s] longer stance (far from the goal) is penalized
     min_swing: float = 0.15  # [s] shorter swing at touchdown is penalized
+    # [-] dof_pos_limits starts this fraction of each joint's range around its middle (LG 0.9)
+    soft_dof_pos_limit: float = 0.9
+
+
+def soft_joint_limits(lower: np.ndarray, upper: np.ndarray, fraction: float) -> np.ndarray:
+    """(2, 12) [lower; upper] limits shrunk to `fraction` of the range about its middle."""
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"reward_params.soft_dof_pos_limit must be in (0, 1], got {fraction}")
+    mid, half = (lower + upper) / 2.0, (upper - lower) / 2.0 * fraction
+    return np.stack([mid - half, mid + half])
 
 
 def _far(s: StepData) -> np.ndarray:
@@ -178,6 +190,20 @@ def action_rate(s: StepData):
 def dof_error(s: StepData):
     """||q - q_default||^2: stay near the default configuration."""
     return np.add.reduce((s.q - s.q_default) ** 2, axis=1)
+
+
+@reward("hip_pos")
+def hip_pos(s: StepData):
+    """sum over the 4 hips of (q_hip - q_hip_default)^2 (EP hip_pos): no splayed legs."""
+    return np.add.reduce((s.q[:, HIPS] - s.q_default[HIPS]) ** 2, axis=1)
+
+
+@reward("dof_pos_limits")
+def dof_pos_limits(s: StepData):
+    """sum over joints of [rad] beyond the soft limits (LG dof_pos_limits): no gait that leans
+    a leg on its joint stop."""
+    lo, hi = s.q_soft_limits
+    return np.add.reduce(np.maximum(s.q - hi, 0.0) + np.maximum(lo - s.q, 0.0), axis=1)
 
 
 @reward("torques")

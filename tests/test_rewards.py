@@ -23,7 +23,8 @@ def make_step(n: int = 2, **overrides) -> rew.StepData:
         base_pos=np.tile([0.0, 0.0, 0.28], (n, 1)), base_vel=np.zeros((n, 3)),
         base_omega_b=np.zeros((n, 3)), gravity_b=np.tile([0.0, 0.0, -1.0], (n, 1)),
         goal=np.tile(GOAL, (n, 1)), q=np.tile(DEFAULT_Q, (n, 1)), qd=np.zeros((n, 12)),
-        q_default=DEFAULT_Q, action=np.zeros((n, 12)), last_action=np.zeros((n, 12)),
+        q_default=DEFAULT_Q, q_soft_limits=rew.soft_joint_limits(Q_LOWER, Q_UPPER, 0.9),
+        action=np.zeros((n, 12)), last_action=np.zeros((n, 12)),
         torque=np.zeros((n, 12)), foot_force=np.zeros((n, 4, 3)),
         foot_contact=np.zeros((n, 4), bool), foot_vel=np.zeros((n, 4, 3)),
         foot_on_edge=np.zeros((n, 4), bool), contact_time=np.zeros((n, 4)),
@@ -153,8 +154,8 @@ def test_feet_edge_counts_stance_feet_on_edges():
 # --- normalization --------------------------------------------------------------------------
 def test_normalization_terms_zero_at_rest_and_quadratic():
     still = make_step()
-    for fn in (rew.action_rate, rew.dof_error, rew.torques, rew.lin_vel_z, rew.ang_vel_xy,
-               rew.orientation):
+    for fn in (rew.action_rate, rew.dof_error, rew.hip_pos, rew.dof_pos_limits, rew.torques,
+               rew.lin_vel_z, rew.ang_vel_xy, rew.orientation):
         np.testing.assert_array_equal(fn(still), 0.0, err_msg=fn.__name__)
     a = np.zeros((1, 12))
     a[0, 3] = 0.5
@@ -167,6 +168,26 @@ def test_normalization_terms_zero_at_rest_and_quadratic():
         pytest.approx(0.25))  # yaw rate is free
     g = RollPitchYaw(0.3, 0.0, 0.0).ToRotationMatrix().matrix().T @ [0.0, 0.0, -1.0]
     assert rew.orientation(make_step(1, gravity_b=g[None]))[0] == pytest.approx(np.sin(0.3) ** 2)
+
+
+def test_hip_pos_counts_only_the_hips():
+    q = np.tile(DEFAULT_Q, (2, 1))
+    q[0, [0, 6]] += 0.3  # FL and RL hips splayed
+    q[1, [1, 2, 4, 5, 7, 8, 10, 11]] += 0.3  # every thigh and calf moved, hips at default
+    np.testing.assert_allclose(rew.hip_pos(make_step(2, q=q)), [2 * 0.09, 0.0])
+
+
+def test_dof_pos_limits_is_the_distance_beyond_the_soft_limits():
+    """0 inside 90 % of each range (and at the default pose); beyond it, the excess [rad]."""
+    lo, hi = rew.soft_joint_limits(Q_LOWER, Q_UPPER, 0.9)
+    np.testing.assert_allclose(hi - lo, 0.9 * (Q_UPPER - Q_LOWER))
+    np.testing.assert_allclose((hi + lo) / 2, (Q_UPPER + Q_LOWER) / 2)
+    q = np.tile(DEFAULT_Q, (3, 1))
+    q[0, 6] = Q_UPPER[6]  # a hip on its upper stop: 5 % of the range past the soft limit
+    q[1, 2] = lo[2] - 0.1  # a calf 0.1 rad under its soft lower limit
+    q[2, :] = np.clip(DEFAULT_Q, lo, hi)  # inside
+    r = rew.dof_pos_limits(make_step(3, q=q))
+    np.testing.assert_allclose(r, [0.05 * (Q_UPPER[6] - Q_LOWER[6]), 0.1, 0.0], atol=1e-12)
 
 
 def test_every_registered_term_has_a_default_weight_with_its_sign():

@@ -38,6 +38,12 @@ env:
     # exploration +14.8 per 5.6 s episode). Stairs d = 0.5 failures at 54845 included a robot
     # standing still on the steps at roll -0.47 for the last 5 s.
     orientation: -5.0
+    # hip_pos -0.5 (EP) and dof_pos_limits -10 (LG's A1 value) are defaults (env_config.py)
+    # since runs/teacher2 iteration 25077; before, neither term existed. Why: on flat ground
+    # (8 episodes, t = 0.5-3 s) teacher.pt held its rear-left hip on its upper stop (mean
+    # q - q_default +0.70 rad, std 0.011; mean action +7.9 against the 4.8 clip) with its calf
+    # nearly still (std 0.11): a three-legged gait on a splayed strut, the cause of the lean.
+    # Orientation -5 over 24413-25076 left both as they were (roll -0.28, hip +0.70).
   reward_params:
     exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
     # Iterations 44338-50991 ran with near_goal_exploration 0.5 (1 before and after), EP's
