@@ -25,7 +25,7 @@ from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
 from leeps_drake.systems.depth_camera import preprocess_depth
-from leeps_drake.systems.pd_controller import joint_targets
+from leeps_drake.systems.pd_controller import effective_action_range, joint_targets
 from leeps_drake.systems.scan_dots import (apex_scan, sample_maps, scan_index, scan_points,
                                            terrain_scan)
 from leeps_drake.terrain.curriculum import (CurriculumThresholds, TerrainCurriculum,
@@ -129,6 +129,7 @@ class LeepsEnv:
         self._pd = config.scene.pd
         self._q_soft_limits = rew.soft_joint_limits(Q_LOWER, Q_UPPER,
                                                     config.reward_params.soft_dof_pos_limit)
+        self._action_range = effective_action_range(self._pd)
         self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
         if config.depth_enabled:
@@ -285,7 +286,8 @@ class LeepsEnv:
             t=self.t, episode_length=cfg.episode_length, task_start=cfg.task_start, base_pos=p,
             base_vel=v_w, base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
             gravity_b=-R[:, 2, :], goal=self.goal, goal_dist=d_goal, q=q_j, qd=qd_j,
-            q_default=DEFAULT_Q, q_soft_limits=self._q_soft_limits, action=actions,
+            q_default=DEFAULT_Q, q_soft_limits=self._q_soft_limits,
+            action_range=self._action_range, action=actions,
             last_action=self.last_action, torque=torque,
             foot_force=self.foot_force, foot_contact=contact, foot_vel=foot_vel,
             foot_on_edge=on_edge, contact_time=self.contact_time,

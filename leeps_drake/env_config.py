@@ -20,7 +20,7 @@ def default_reward_weights() -> dict[str, float]:
         "feet_contact_forces": -0.01, "slip": -0.1, "swing": -1.0, "check_contact": -0.5,
         "stumble": -1.0, "collision": -1.0, "trunk_collision": 0.0, "feet_edge": -1.0,
         "action_rate": -0.01, "dof_error": -0.05, "hip_pos": -0.5, "dof_pos_limits": -10.0,
-        "torques": -1e-4,
+        "action_saturation": -0.1, "torques": -1e-4,
         "lin_vel_z": -1.0, "ang_vel_xy": -0.05, "orientation": -1.0,
     }
 

@@ -45,6 +45,9 @@ class StepData:
     qd: np.ndarray  # (N, 12) joint rates, policy order
     q_default: np.ndarray  # (12,)
     q_soft_limits: np.ndarray  # (2, 12) [rad] soft lower and upper joint limits
+    # (2, 12) [action units] the actions that move a joint target (pd_controller.
+    # effective_action_range): beyond them the action clip or a joint limit saturates
+    action_range: np.ndarray
     action: np.ndarray  # (N, 12) this step's action
     last_action: np.ndarray  # (N, 12) previous step's action
     torque: np.ndarray  # (N, 12) [N*m] PD torque estimate at the end of the step
@@ -204,6 +207,16 @@ def dof_pos_limits(s: StepData):
     a leg on its joint stop."""
     lo, hi = s.q_soft_limits
     return np.add.reduce(np.maximum(s.q - hi, 0.0) + np.maximum(lo - s.q, 0.0), axis=1)
+
+
+@reward("action_saturation")
+def action_saturation(s: StepData):
+    """sum over joints of how far [action units] the action lies beyond the range that moves
+    its target (the action clip, a joint limit). A mean action beyond it has no effect, so
+    its Gaussian noise has none either and PPO gets no gradient to bring it back; this term
+    gives one. (teacher.pt: rear-left hip +7.9, calf +10.4 against 2.8 and 2.3.)"""
+    lo, hi = s.action_range
+    return np.add.reduce(np.maximum(s.action - hi, 0.0) + np.maximum(lo - s.action, 0.0), axis=1)
 
 
 @reward("torques")

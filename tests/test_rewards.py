@@ -9,6 +9,7 @@ from leeps_drake import observations as om
 from leeps_drake import rewards as rew
 from leeps_drake.env import default_reward_weights
 from leeps_drake.robot import DEFAULT_Q, Q_LOWER, Q_UPPER, add_a1, standing_positions
+from leeps_drake.systems.pd_controller import PdConfig, effective_action_range, joint_targets
 
 T, T_TASK, DT = 8.0, 6.0, 0.02
 GOAL = np.array([6.0, 0.0, 0.0])
@@ -24,6 +25,7 @@ def make_step(n: int = 2, **overrides) -> rew.StepData:
         base_omega_b=np.zeros((n, 3)), gravity_b=np.tile([0.0, 0.0, -1.0], (n, 1)),
         goal=np.tile(GOAL, (n, 1)), q=np.tile(DEFAULT_Q, (n, 1)), qd=np.zeros((n, 12)),
         q_default=DEFAULT_Q, q_soft_limits=rew.soft_joint_limits(Q_LOWER, Q_UPPER, 0.9),
+        action_range=effective_action_range(PdConfig()),
         action=np.zeros((n, 12)), last_action=np.zeros((n, 12)),
         torque=np.zeros((n, 12)), foot_force=np.zeros((n, 4, 3)),
         foot_contact=np.zeros((n, 4), bool), foot_vel=np.zeros((n, 4, 3)),
@@ -154,8 +156,9 @@ def test_feet_edge_counts_stance_feet_on_edges():
 # --- normalization --------------------------------------------------------------------------
 def test_normalization_terms_zero_at_rest_and_quadratic():
     still = make_step()
-    for fn in (rew.action_rate, rew.dof_error, rew.hip_pos, rew.dof_pos_limits, rew.torques,
-               rew.lin_vel_z, rew.ang_vel_xy, rew.orientation):
+    for fn in (rew.action_rate, rew.dof_error, rew.hip_pos, rew.dof_pos_limits,
+               rew.action_saturation, rew.torques, rew.lin_vel_z, rew.ang_vel_xy,
+               rew.orientation):
         np.testing.assert_array_equal(fn(still), 0.0, err_msg=fn.__name__)
     a = np.zeros((1, 12))
     a[0, 3] = 0.5
@@ -188,6 +191,28 @@ def test_dof_pos_limits_is_the_distance_beyond_the_soft_limits():
     q[2, :] = np.clip(DEFAULT_Q, lo, hi)  # inside
     r = rew.dof_pos_limits(make_step(3, q=q))
     np.testing.assert_allclose(r, [0.05 * (Q_UPPER[6] - Q_LOWER[6]), 0.1, 0.0], atol=1e-12)
+
+
+def test_action_saturation_is_zero_exactly_where_the_action_moves_its_target():
+    """Inside effective_action_range a small change of the action changes the joint target;
+    beyond it the target is stuck (clip or joint limit) and the term is the excess."""
+    pd = PdConfig()
+    lo, hi = effective_action_range(pd)
+    assert hi[0] == pytest.approx((Q_UPPER[0] - DEFAULT_Q[0]) / pd.action_scale)  # a hip limit
+    assert hi[1] == pd.action_clip  # a thigh: the clip comes first
+    eps = 1e-3
+    for edge, inward in ((hi, -1.0), (lo, 1.0)):
+        inside, outside = edge + inward * eps, edge - inward * eps
+        assert np.all(joint_targets(inside[None], pd) != joint_targets(edge[None], pd))
+        np.testing.assert_array_equal(joint_targets(outside[None], pd),
+                                      joint_targets(edge[None], pd))
+    a = np.zeros((3, 12))
+    a[0, 6] = 7.9  # teacher.pt's rear-left hip
+    a[1, 1] = -6.0  # a thigh 1.2 beyond the clip
+    a[2] = (lo + hi) / 2  # inside
+    r = rew.action_saturation(make_step(3, action=a))
+    assert lo[1] == -pd.action_clip
+    np.testing.assert_allclose(r, [7.9 - hi[6], 1.2, 0.0], atol=1e-12)
 
 
 def test_every_registered_term_has_a_default_weight_with_its_sign():

@@ -34,6 +34,14 @@ def joint_targets(actions: np.ndarray, config: PdConfig, default_q: np.ndarray =
     return np.clip(q, Q_LOWER, Q_UPPER, out=q)
 
 
+def effective_action_range(config: PdConfig, default_q: np.ndarray = DEFAULT_Q) -> np.ndarray:
+    """(2, 12) [lower; upper] actions [action units] outside which `joint_targets` saturates
+    (the action clip or a joint limit): an action beyond them moves no target."""
+    lo = np.maximum(-config.action_clip, (Q_LOWER - default_q) / config.action_scale)
+    hi = np.minimum(config.action_clip, (Q_UPPER - default_q) / config.action_scale)
+    return np.stack([lo, hi])
+
+
 class PdController(Diagram):
     """Maps policy actions to the plant's desired-state input (built-in PD tracks it).
 

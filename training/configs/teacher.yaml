@@ -44,6 +44,13 @@ env:
     # q - q_default +0.70 rad, std 0.011; mean action +7.9 against the 4.8 clip) with its calf
     # nearly still (std 0.11): a three-legged gait on a splayed strut, the cause of the lean.
     # Orientation -5 over 24413-25076 left both as they were (roll -0.28, hip +0.70).
+    # action_saturation -0.1 (a default since runs/teacher2 iteration 25765): over 25077-25764
+    # the two terms above left the hip where it was too (+0.70, std 0.010, mean action +8.7)
+    # although they cost ~1.4 per second: its mean action lies beyond the range that moves the
+    # target (the joint stop at +2.8 action units), so no sample of its noise (std 0.3) moved
+    # the leg and PPO had no gradient to follow. The new term prices the excess (teacher.pt:
+    # ~17 action units over 4 joints, ~-1.7 per second at -0.1) and vanishes once every mean
+    # action moves its joint again.
   reward_params:
     exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
     # Iterations 44338-50991 ran with near_goal_exploration 0.5 (1 before and after), EP's
