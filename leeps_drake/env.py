@@ -129,7 +129,8 @@ class LeepsEnv:
         self._pd = config.scene.pd
         self._q_soft_limits = rew.soft_joint_limits(Q_LOWER, Q_UPPER,
                                                     config.reward_params.soft_dof_pos_limit)
-        self._action_range = effective_action_range(self._pd)
+        # (2, 12) the actions that move a joint target (interface.BatchedEnv.action_bounds)
+        self.action_bounds = effective_action_range(self._pd)
         self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
         if config.depth_enabled:
@@ -287,7 +288,7 @@ class LeepsEnv:
             base_vel=v_w, base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
             gravity_b=-R[:, 2, :], goal=self.goal, goal_dist=d_goal, q=q_j, qd=qd_j,
             q_default=DEFAULT_Q, q_soft_limits=self._q_soft_limits,
-            action_range=self._action_range, action=actions,
+            action_range=self.action_bounds, action=actions,
             last_action=self.last_action, torque=torque,
             foot_force=self.foot_force, foot_contact=contact, foot_vel=foot_vel,
             foot_on_edge=on_edge, contact_time=self.contact_time,

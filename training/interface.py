@@ -39,6 +39,10 @@ class BatchedEnv(Protocol):
         (empty when none ended), logged as ``Episode/<name>`` (e.g. per reward term);
       * optionally ``infos["log"]``: dict name -> float, per-step scalars averaged per iteration.
 
+    Optional, for PPO's bounds loss (``ppo.bounds_loss_coef``; the runner checks with getattr):
+    ``action_bounds``, a (2, num_actions) array [lower; upper] of the actions that have an
+    effect (beyond them the env saturates them, so their noise moves nothing).
+
     Optional, for an exact resume (the runner checks with hasattr): ``state_dict() -> dict`` and
     ``load_state_dict(state: dict) -> None``, the env's full state (RNG, episode clocks,
     curriculum). The dict may hold numpy arrays, python scalars, strings, lists and dicts.

@@ -15,6 +15,7 @@ minibatch on its own optimizer, as EP does.
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -60,6 +61,11 @@ class PPOConfig:
     min_learning_rate: float = 1e-5
     max_learning_rate: float = 1e-2
     max_grad_norm: float = 1.0
+    # > 0: add coef * mean_batch sum_j (excess of the mean action beyond the env's action_bounds)^2
+    # to the loss (rl_games' bounds loss). A mean beyond the bounds acts like the bound itself,
+    # so no noise sample there changes anything and the surrogate has no gradient to bring it
+    # back; this term does. Needs an env with action_bounds (interface.BatchedEnv).
+    bounds_loss_coef: float = 0.0
     normalize_advantages: bool = True  # over the whole rollout (rsl_rl v1)
     estimator_learning_rate: float = 1e-4  # Adam, EP
     # Act on the estimator's x^p_t instead of the true one during rollouts (EP's
@@ -99,12 +105,19 @@ def roa_regularization(z_priv: torch.Tensor, z_hist: torch.Tensor) -> torch.Tens
     return torch.linalg.vector_norm(z_priv - z_hist.detach(), dim=-1).mean()
 
 
+def bounds_loss(mean: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
+    """mean over the batch of sum_j (how far mean_j lies outside [bounds[0, j], bounds[1, j]])^2."""
+    excess = (mean - bounds[1]).clamp(min=0.0) + (bounds[0] - mean).clamp(min=0.0)
+    return excess.square().sum(-1).mean()
+
+
 class PPO:
     """Owns the optimizers; `act` for rollouts, `update` once per iteration."""
 
     def __init__(self, actor_critic: TeacherActorCritic, cfg: PPOConfig, *,
                  estimator: Estimator | None = None,
-                 adaptation: AdaptationModule | None = None):
+                 adaptation: AdaptationModule | None = None,
+                 action_bounds=None):
         self.cfg = cfg
         self.actor_critic = actor_critic
         self.estimator = estimator
@@ -123,6 +136,17 @@ class PPO:
                              f"in increasing iteration order; got {cfg.learning_rate_steps}")
         if steps and cfg.schedule != "fixed":
             raise ValueError("ppo.learning_rate_steps needs schedule: fixed")
+        if cfg.bounds_loss_coef < 0:
+            raise ValueError(f"ppo.bounds_loss_coef must be >= 0, got {cfg.bounds_loss_coef}")
+        self.action_bounds = None
+        if cfg.bounds_loss_coef > 0:
+            if action_bounds is None:
+                raise ValueError("ppo.bounds_loss_coef > 0 needs an env with action_bounds "
+                                 "(training/interface.py)")
+            self.action_bounds = torch.as_tensor(np.asarray(action_bounds), dtype=torch.float32)
+            if self.action_bounds.shape != (2, actor_critic.num_actions):
+                raise ValueError(f"action_bounds must be (2, {actor_critic.num_actions}), got "
+                                 f"{tuple(self.action_bounds.shape)}")
         self.learning_rate = cfg.learning_rate
         self.optimizer = torch.optim.Adam(actor_critic.parameters(), lr=cfg.learning_rate)
         self.estimator_optimizer = (torch.optim.Adam(estimator.parameters(),
@@ -211,6 +235,10 @@ class PPO:
             loss = surrogate_loss + cfg.value_loss_coef * value_loss - cfg.entropy_coef * entropy
             metrics = {"surrogate_loss": surrogate_loss.item(), "value_loss": value_loss.item(),
                        "entropy": entropy.item(), "kl": kl}
+            if self.action_bounds is not None:
+                bounds = bounds_loss(ev.mean, self.action_bounds)
+                loss = loss + cfg.bounds_loss_coef * bounds
+                metrics["bounds_loss"] = bounds.item()
             if cfg.roa.enabled:
                 reg = roa_regularization(self.actor_critic.encode_factors(batch.obs),
                                          batch.extras["z_hist"])

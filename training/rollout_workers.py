@@ -113,8 +113,11 @@ class ChunkedRolloutWorkers(WorkerPool):
     """`num_workers` processes, each holding `env_factory(num_envs_k, env_ids_k)`."""
 
     def __init__(self, env_factory, num_envs: int, num_workers: int, teacher_cfg, obs_sizes,
-                 num_actions: int, override_sizes: dict[str, int], groups):
+                 num_actions: int, override_sizes: dict[str, int], groups, *,
+                 action_bounds: np.ndarray | None = None):
         self.num_envs, self.num_actions = num_envs, num_actions
+        if action_bounds is not None:  # the optional BatchedEnv attribute, for PPO's bounds loss
+            self.action_bounds = np.asarray(action_bounds, dtype=float)
         self.obs_sizes = dict(obs_sizes)
         self.T = teacher_cfg.ppo.num_steps_per_env
         self.groups = list(groups)

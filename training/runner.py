@@ -57,7 +57,8 @@ class OnPolicyRunner:
             env.obs_sizes, env.num_actions, cfg.policy, cfg.estimator, cfg.adaptation,
             cfg.ppo.roa.enabled)
         self.ppo = PPO(self.actor_critic, cfg.ppo, estimator=self.estimator,
-                       adaptation=self.adaptation)
+                       adaptation=self.adaptation,
+                       action_bounds=getattr(env, "action_bounds", None))
         self.groups = required_groups(self.actor_critic, self.estimator, self.adaptation)
         sizes = {g: env.obs_sizes[g] for g in self.groups}
         self.normalizer = (ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)

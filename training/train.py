@@ -142,6 +142,7 @@ def make_rollout_env(cfg: TrainRunConfig):
     import functools
 
     from leeps_drake.env import LeepsEnv
+    from leeps_drake.systems.pd_controller import effective_action_range
     from leeps_drake.vec_env import leeps_env_factory
     from training.ppo import PPO
     from training.rollout_workers import ChunkedRolloutWorkers
@@ -153,7 +154,8 @@ def make_rollout_env(cfg: TrainRunConfig):
     ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt)
     return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),
                                  cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,
-                                 ppo.override_sizes(), required_groups(ac, est, adapt))
+                                 ppo.override_sizes(), required_groups(ac, est, adapt),
+                                 action_bounds=effective_action_range(cfg.env.scene.pd))
 
 
 def _plot(run_dir: Path) -> None:

@@ -52,3 +52,17 @@ def test_min_noise_std_holds_through_ppo_updates(tmp_path):
     assert min(float(r["action_std"]) for r in rows) >= 0.9 - 1e-6
     log_std = runner.actor_critic.log_std.detach()
     assert bool((log_std >= math.log(0.9) - 1e-6).all())
+
+
+def test_bounds_loss_pulls_the_mean_action_inside_the_env_bounds(tmp_path):
+    """With bounds of +-0.05 (far inside what the toy task wants) and a large coefficient, the
+    logged bounds loss falls over 10 iterations; the runner takes the bounds from the env."""
+    env_cfg = ToyEnvConfig(num_envs=16, seed=3)
+    env = ToyPointMassEnv(env_cfg)
+    env.action_bounds = np.array([[-0.05] * env.num_actions, [0.05] * env.num_actions])
+    cfg = toy_teacher_config(env_cfg, seed=3, num_steps_per_env=8)
+    cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, bounds_loss_coef=10.0))
+    OnPolicyRunner(env, cfg, tmp_path).learn(10)
+    rows = csv.DictReader((tmp_path / "progress.csv").open())
+    loss = [float(r["Loss/bounds_loss"]) for r in rows]
+    assert loss[-1] < 0.5 * max(loss[:3])

@@ -1,7 +1,9 @@
 """Pure PPO / ROA rules on hand-built inputs."""
+import numpy as np
 import pytest
 import torch
 
+from leeps_drake.policies.encoders import EncoderConfig
 from training.ppo import adaptive_learning_rate, gaussian_kl, roa_coefficient, roa_regularization
 
 
@@ -80,3 +82,30 @@ def test_fixed_learning_rate_steps():
             PPO(ac, PPOConfig(schedule="fixed", roa=roa, learning_rate_steps=bad))
     with pytest.raises(ValueError, match="needs schedule: fixed"):
         PPO(ac, PPOConfig(schedule="adaptive", roa=roa, learning_rate_steps=[[1, 1e-4]]))
+
+
+def test_bounds_loss_is_the_squared_excess_beyond_the_bounds():
+    from training.ppo import bounds_loss
+    bounds = torch.tensor([[-1.0, -2.0], [1.0, 0.5]])
+    mean = torch.tensor([[0.0, 0.0], [3.0, -2.5], [-1.5, 1.5]], requires_grad=True)
+    loss = bounds_loss(mean, bounds)
+    assert loss.item() == pytest.approx((0.0 + (2.0 ** 2 + 0.5 ** 2) + (0.5 ** 2 + 1.0 ** 2)) / 3)
+    loss.backward()
+    # Inside: no gradient; outside: a gradient descent step moves the mean back inward.
+    assert torch.equal(mean.grad[0], torch.zeros(2))
+    assert mean.grad[1, 0] > 0 and mean.grad[1, 1] < 0 and mean.grad[2, 0] < 0
+
+
+def test_bounds_loss_needs_action_bounds():
+    from leeps_drake.policies.actor_critic import PolicyConfig, TeacherActorCritic
+    from training.ppo import PPO, PPOConfig, RoaConfig
+    ac = TeacherActorCritic({"proprio": 4}, 2, PolicyConfig(
+        state_groups=["proprio"], critic_groups=["proprio"],
+        scan_encoder=EncoderConfig(enabled=False), apex_encoder=EncoderConfig(enabled=False),
+        factor_encoder=EncoderConfig(enabled=False), actor_hidden=[8], critic_hidden=[8]))
+    cfg = PPOConfig(bounds_loss_coef=1.0, roa=RoaConfig(enabled=False))
+    with pytest.raises(ValueError, match="bounds_loss_coef > 0 needs an env with action_bounds"):
+        PPO(ac, cfg)
+    with pytest.raises(ValueError, match=r"action_bounds must be \(2, 2\)"):
+        PPO(ac, cfg, action_bounds=np.zeros((2, 3)))
+    PPO(ac, cfg, action_bounds=np.array([[-1, -1], [1, 1.0]]))

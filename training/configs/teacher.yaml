@@ -139,6 +139,13 @@ teacher:
     # 0.01 grew the action std from 1.0 to 1.13 in 490 iterations; at 0.005 it still grew to
     # 1.31 by 3.2M samples while success fell back from 7% to 1%: no entropy bonus (EP skills).
     entropy_coef: 0.0
+    # From runs/teacher2 iteration 26166: the squared excess of each mean action beyond the
+    # actions that move its joint target (LeepsEnv.action_bounds) enters the loss. Over
+    # 25765-26165 the action_saturation reward term alone brought the excess per episode
+    # only from -12.3 to -11.1 (first and last 60 iterations): the signal reaches the mean only
+    # through the advantages of noise samples that all act the same. At 25765 the excess was
+    # ~6 action units on the rear-left hip and calf each (loss ~86 x coef).
+    bounds_loss_coef: 0.01
 iterations: 100000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
