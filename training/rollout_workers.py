@@ -42,7 +42,8 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
     cfg = teacher_cfg
     ac, est, adapt = build_teacher(env.obs_sizes, env.num_actions, cfg.policy, cfg.estimator,
                                    cfg.adaptation, cfg.ppo.roa.enabled)
-    ppo = PPO(ac, cfg.ppo, estimator=est, adaptation=adapt)
+    ppo = PPO(ac, cfg.ppo, estimator=est, adaptation=adapt,
+              action_bounds=getattr(env, "action_bounds", None))
     groups = required_groups(ac, est, adapt)
     sizes = {g: env.obs_sizes[g] for g in groups}
     normalizer = ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)

@@ -151,11 +151,12 @@ def make_rollout_env(cfg: TrainRunConfig):
     obs_sizes = LeepsEnv.observation_sizes(cfg.env)
     ac, est, adapt = build_teacher(obs_sizes, 12, t.policy, t.estimator, t.adaptation,
                                    t.ppo.roa.enabled)
-    ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt)
+    bounds = effective_action_range(cfg.env.scene.pd)
+    ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt, action_bounds=bounds)
     return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),
                                  cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,
                                  ppo.override_sizes(), required_groups(ac, est, adapt),
-                                 action_bounds=effective_action_range(cfg.env.scene.pd))
+                                 action_bounds=bounds)
 
 
 def _plot(run_dir: Path) -> None:
