@@ -214,3 +214,53 @@ def test_policy_system_matches_the_env(smoke_run):
         in_diagram.append(scene.plant.GetPositions(pc)[4:7].copy())
     # Measured: <= 1.2 mm (box vs convex-hull terrain contact); the robot moves ~4 cm.
     np.testing.assert_allclose(np.array(in_diagram), np.array(in_env), atol=5e-3)
+
+
+def test_gait_reports_every_joint_and_the_base(smoke_run, tmp_path, capsys):
+    import json
+
+    from training import gait as gait_mod
+    out = tmp_path / "gait.json"
+    gait_mod.main(["--policy", str(smoke_run / "last.pt"), "--envs", "2", "--seconds", "0.3",
+                   "--skip", "0.1", "--out", str(out)])
+    r = json.loads(out.read_text())
+    assert len(r["joints"]) == 12 and "| RL_hip_joint |" in capsys.readouterr().out
+    for j in r["joints"].values():
+        assert 0.0 <= j["action_saturated"] <= 1.0 and 0.0 <= j["beyond_soft_limit"] <= 1.0
+        assert j["dq_std"] >= 0.0 and np.isfinite(j["action_mean"])
+    assert abs(r["roll_mean"]) < 1.0  # the episodes end by tilt past 1 rad
+    with pytest.raises(SystemExit, match="need 0 <= skip < seconds"):
+        gait_mod.main(["--policy", str(smoke_run / "last.pt"), "--seconds", "0.1",
+                       "--skip", "0.2"])
+
+
+def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
+    """A policy that stands in the default pose but drives the rear-left hip with +8 (beyond
+    its +2.8 bound): that hip sits at its upper stop, its action is always saturated and beyond
+    the soft limit; the front-left hip is at its default."""
+    import dataclasses
+
+    import torch
+
+    from leeps_drake.robot import DEFAULT_Q, Q_UPPER
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    from training import gait as gait_mod
+    ckpt = load_policy_checkpoint(smoke_run / "last.pt")
+
+    class HipOnStop:
+        obs_sizes = ckpt.teacher.obs_sizes
+
+        def normalize(self, obs):
+            return obs
+
+        def act(self, obs, **_):
+            a = torch.zeros(len(next(iter(obs.values()))), 12)
+            a[:, 6] = 8.0  # RL hip (robot.JOINT_NAMES order)
+            return a
+
+    r = gait_mod.gait(dataclasses.replace(ckpt, teacher=HipOnStop()), envs=2, seconds=1.0)
+    hip, other = r["joints"]["RL_hip_joint"], r["joints"]["FL_hip_joint"]
+    assert hip["dq_mean"] == pytest.approx(Q_UPPER[6] - DEFAULT_Q[6], abs=0.03)
+    assert hip["dq_std"] < 0.02 and hip["action_mean"] == pytest.approx(8.0)
+    assert hip["action_saturated"] == 1.0 and hip["beyond_soft_limit"] == 1.0
+    assert abs(other["dq_mean"]) < 0.05 and other["action_saturated"] == 0.0

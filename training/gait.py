@@ -1,0 +1,117 @@
+"""How a teacher checkpoint walks: per joint and per base axis, over its deterministic episodes.
+
+    python -m training.gait --policy runs/teacher2/last.pt [--kind flat] [--difficulty 0]
+        [--envs 8] [--seconds 3] [--skip 0.5] [--out gait.json]
+
+Runs --envs episodes of the deterministic policy (the Gaussian mean, as training/evaluate.py) on
+fresh tiles of one kind and difficulty, and averages from --skip seconds in to --seconds:
+
+* per joint: the mean and std of q - q_default [rad], the mean action [action units], the
+  share of steps with the action beyond the range that moves its target
+  (LeepsEnv.action_bounds: the clip or a joint limit) and with q beyond the soft joint limits
+  (reward_params.soft_dof_pos_limit);
+* the base: mean roll and pitch [rad] and forward speed [m/s].
+
+A joint whose q has no spread and whose action lies beyond its bounds is a leg held on its stop;
+a mean roll far from 0 is a lean. Episodes that end before --seconds count until they end.
+"""
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+GAIT_SEED = 123  # env seed, as training/evaluate.py's EVAL_SEED
+
+
+def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
+         seconds: float = 3.0, skip: float = 0.5, seed: int = GAIT_SEED) -> dict:
+    """The statistics the module docstring lists, as a dict (joints keyed by name)."""
+    import torch
+
+    from leeps_drake import rewards as rew
+    from leeps_drake.env import LeepsEnv
+    from leeps_drake.observations import quat_to_matrix, roll_pitch_of
+    from leeps_drake.robot import DEFAULT_Q, JOINT_NAMES, Q_LOWER, Q_UPPER
+    if not 0.0 <= skip < seconds:
+        raise ValueError(f"need 0 <= skip < seconds, got skip {skip}, seconds {seconds}")
+    cfg = checkpoint.env_config
+    cur = dataclasses.replace(cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
+                              tile_refresh_episodes=1, kind_weights={})
+    env = LeepsEnv(dataclasses.replace(cfg, num_envs=envs, seed=seed, curriculum=cur))
+    teacher = checkpoint.teacher
+    lo_a, hi_a = env.action_bounds
+    lo_q, hi_q = rew.soft_joint_limits(Q_LOWER, Q_UPPER, cfg.reward_params.soft_dof_pos_limit)
+    obs = env.reset()
+    alive = np.ones(envs, bool)
+    dq, act, base = [], [], []  # per kept step: (N, 12), (N, 12), (N, 3); NaN once ended
+    for step in range(int(round(seconds / cfg.control_dt))):
+        with torch.no_grad():
+            a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
+                            estimated_priv=False, adapted_latent=False).numpy()
+        if step * cfg.control_dt >= skip - 1e-9:
+            q, v = env.q_full, env.v_full
+            roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
+            keep = np.where(alive[:, None], 1.0, np.nan)
+            dq.append((q[:, 7:] - DEFAULT_Q) * keep)  # q_full: base pose (7), joints (12)
+            act.append(a * keep)
+            base.append(np.stack([roll, pitch, v[:, 3]], axis=1) * keep)
+        obs, _, done, _ = env.step(a)
+        alive &= ~done
+    dq, act, base = np.array(dq), np.array(act), np.array(base)
+    q = dq + DEFAULT_Q
+    valid = np.isfinite(dq)
+    share = lambda m: (m & valid).sum(axis=(0, 1)) / valid.sum(axis=(0, 1))  # noqa: E731
+    beyond_a = share((act > hi_a) | (act < lo_a))
+    beyond_q = share((q > hi_q) | (q < lo_q))
+    joints = {n: {"dq_mean": float(np.nanmean(dq[..., j])), "dq_std": float(np.nanstd(dq[..., j])),
+                  "action_mean": float(np.nanmean(act[..., j])),
+                  "action_saturated": float(beyond_a[j]), "beyond_soft_limit": float(beyond_q[j])}
+              for j, n in enumerate(JOINT_NAMES)}
+    return {"kind": kind, "difficulty": difficulty, "envs": envs, "seconds": seconds,
+            "skip": skip, "seed": seed, "joints": joints,
+            "roll_mean": float(np.nanmean(base[..., 0])),
+            "pitch_mean": float(np.nanmean(base[..., 1])),
+            "forward_speed": float(np.nanmean(base[..., 2]))}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", type=Path, required=True)
+    ap.add_argument("--kind", default="flat")
+    ap.add_argument("--difficulty", type=float, default=0.0)
+    ap.add_argument("--envs", type=int, default=8)
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--skip", type=float, default=0.5)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    if not args.policy.is_file():
+        raise SystemExit(f"gait.py: error: policy file {args.policy} does not exist")
+    try:
+        ckpt = load_policy_checkpoint(args.policy)
+        r = gait(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.skip)
+    except ValueError as e:
+        raise SystemExit(f"gait.py: error: {e}")
+    print(f"{args.policy}: iteration {ckpt.iteration}; {args.kind} d = {args.difficulty}, "
+          f"{args.envs} episodes, t = {args.skip}-{args.seconds} s")
+    print(f"base: roll {r['roll_mean']:+.2f} rad, pitch {r['pitch_mean']:+.2f} rad, forward "
+          f"{r['forward_speed']:.2f} m/s")
+    print("| joint | q - q_default mean | std | action mean | action saturated | beyond soft "
+          "limit |\n|---|---|---|---|---|---|")
+    for n, j in r["joints"].items():
+        print(f"| {n} | {j['dq_mean']:+.3f} | {j['dq_std']:.3f} | {j['action_mean']:+.2f} | "
+              f"{j['action_saturated']:.2f} | {j['beyond_soft_limit']:.2f} |")
+    if args.out:
+        args.out.write_text(json.dumps({"policy": str(args.policy), "iteration": ckpt.iteration,
+                                        **r}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
