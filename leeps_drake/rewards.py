@@ -195,6 +195,11 @@ def dof_error(s: StepData):
     return np.add.reduce((s.q - s.q_default) ** 2, axis=1)
 
 
+def _excess_outside(x: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """(N,) sum over columns of how far x (N, J) lies outside [bounds[0], bounds[1]] (2, J)."""
+    return np.add.reduce(np.maximum(x - bounds[1], 0.0) + np.maximum(bounds[0] - x, 0.0), axis=1)
+
+
 @reward("hip_pos")
 def hip_pos(s: StepData):
     """sum over the 4 hips of (q_hip - q_hip_default)^2 (EP hip_pos): no splayed legs."""
@@ -205,8 +210,7 @@ def hip_pos(s: StepData):
 def dof_pos_limits(s: StepData):
     """sum over joints of [rad] beyond the soft limits (LG dof_pos_limits): no gait that leans
     a leg on its joint stop."""
-    lo, hi = s.q_soft_limits
-    return np.add.reduce(np.maximum(s.q - hi, 0.0) + np.maximum(lo - s.q, 0.0), axis=1)
+    return _excess_outside(s.q, s.q_soft_limits)
 
 
 @reward("action_saturation")
@@ -215,8 +219,7 @@ def action_saturation(s: StepData):
     its target (the action clip, a joint limit). A mean action beyond it has no effect, so
     its Gaussian noise has none either and PPO gets no gradient to bring it back; this term
     gives one. (teacher.pt: rear-left hip +7.9, calf +10.4 against 2.8 and 2.3.)"""
-    lo, hi = s.action_range
-    return np.add.reduce(np.maximum(s.action - hi, 0.0) + np.maximum(lo - s.action, 0.0), axis=1)
+    return _excess_outside(s.action, s.action_range)
 
 
 @reward("torques")
