@@ -15,12 +15,12 @@ rock_jumbles       max rock height [m]     0.05    0.30    yes         no anchor
 stepping_stones    stone size [m]          0.60    0.18    0.20        LG 1.5(1.05-d); 20x20 cm
 (stepping_stones)  stone spacing [m]       0.05    0.25    0.20        LG 0.05..0.1; Fig6 0.2
 tunnel             clearance [m]           0.40    0.16    0.17        RPL crawl 0.5 -> 0.25
-barrier            barrier height [m]      0.20    0.80    0.75        RPL jump 0.2 -> 0.6
+barrier            barrier height [m]      0.10    0.80    0.75        EP hurdle 0.1+; RPL 0.2->0.6
 gap                gap width [m]           0.10    1.10    1.00        EP 0.1+0.7d, RPL 0.2->1.0
 log_bridge         log width [m]           0.90    0.18    0.20        no anchor; 0.6 at d=0 failed
 =================  ======================  ======  ======  ==========  ==========================
 
-The gap lies over a pit whose depth also follows d (``PIT_DEPTH``: 0.2 m at d = 0, 1.0 m at
+The gap lies over a pit whose depth also follows d (``PIT_DEPTH``: 0.1 m at d = 0, 1.0 m at
 d = 1); the pits of the stepping stones and the log bridge are always the floor, 1 m down.
 
 Tunnel clearance is the ceiling's underside above the ground: the A1 trunk is 0.114 m tall and
@@ -53,7 +53,12 @@ RANGES: dict[str, Range] = {
     "rock_jumbles": Range("max rock height [m]", 0.05, 0.30),
     "stepping_stones": Range("stone size [m]", 0.60, 0.18),
     "tunnel": Range("clearance [m]", 0.40, 0.16),
-    "barrier": Range("barrier height [m]", 0.20, 0.80),
+    # 0.10 m at d = 0 from runs/teacher2 iteration 29361 (0.20 before, RPL's start; EP's hurdles
+    # start at U(0.10, 0.15)). At 0.2 m the mean barrier level sat at 0.1-0.3 for 5000
+    # iterations (24500-29360), and 16 episodes at d = 0 (iteration 28209) ended 7 by trunk
+    # contact and 5 by tilt, the robots running into the wall at 1.5-2.0 m/s: level 0 gave the
+    # curriculum no foothold.
+    "barrier": Range("barrier height [m]", 0.10, 0.80),
     "gap": Range("gap width [m]", 0.10, 1.10),
     # 0.6 m at d = 0 (the proposal) held no teacher episode in 2.3M samples: a robot started
     # up to 0.2 m and 0.3 rad off the centre line walked off its sides.
@@ -68,7 +73,11 @@ STONE_SPACING = Range("stone spacing [m]", 0.05, 0.25)  # the stepping stones' s
 # 18267-19600. The stepping stones keep the 1 m pit: over a 0.2 m one their 5 cm slots became
 # traps (training success on stones 0.23-0.27 before, 0.00-0.03 after; the robots wedged with
 # a leg in a slot, base 0.16-0.2 m up).
-PIT_DEPTH = Range("pit depth [m]", 0.2, 1.0)
+# From runs/teacher2 iteration 29361 0.1 m at d = 0 (0.2 before): with 0.2 the mean gap level
+# fell from 0.8 to 0.4 over iterations 24500-29360, and at d = 0 (16 episodes, iteration 28209)
+# 6 of the 16 ended 0.55-0.62 of the way along with the base down at 0.15-0.19 m (0.29 when
+# standing): a foot in the 0.1 m gap, 0.2 m down, that the robot could not lift out.
+PIT_DEPTH = Range("pit depth [m]", 0.1, 1.0)
 
 
 def check_difficulty(difficulty: float) -> float:

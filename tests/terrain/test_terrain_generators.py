@@ -103,14 +103,14 @@ def test_gap_is_a_pit_of_the_gap_width_and_the_pit_depth(d):
     tile = tile_of("gap", d)
     xs, h, _ = centre_line(tile)
     inside = (xs > 0.0) & (xs < tile.target[0])
-    pit = runs(inside & (h < -0.1))
+    pit = runs(inside & (h < -0.05))
     assert len(pit) == 1
     assert pit[0] * RES == pytest.approx(tile.critical_dimension, abs=RES + 1e-9)
-    np.testing.assert_allclose(h[inside & (h < -0.1)], -PIT_DEPTH.at(d), atol=1e-9)
+    np.testing.assert_allclose(h[inside & (h < -0.05)], -PIT_DEPTH.at(d), atol=1e-9)
 
 
 def test_gap_pit_deepens_with_difficulty_to_the_floor():
-    assert PIT_DEPTH.at(0.0) == 0.2 and -PIT_DEPTH.at(1.0) == FLOOR_Z
+    assert PIT_DEPTH.at(0.0) == 0.1 and -PIT_DEPTH.at(1.0) == FLOOR_Z
     for d in (0.0, 0.5, 1.0):
         t = tile_of("gap", d)
         course = np.ix_((t.grid.xs > 0.0) & (t.grid.xs < t.target[0]),
