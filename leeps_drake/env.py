@@ -24,6 +24,7 @@ from leeps_drake.contacts import foot_forces_from_generalized, step_start_pose
 from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
+from leeps_drake.symmetry import mirror_spec
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import effective_action_range, joint_targets
 from leeps_drake.systems.scan_dots import (apex_scan, sample_maps, scan_index, scan_points,
@@ -131,6 +132,7 @@ class LeepsEnv:
                                                     config.reward_params.soft_dof_pos_limit)
         # (2, 12) the actions that move a joint target (interface.BatchedEnv.action_bounds)
         self.action_bounds = effective_action_range(self._pd)
+        self.mirror = mirror_spec(config)  # the left-right mirror (interface.BatchedEnv.mirror)
         self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
         if config.depth_enabled:

@@ -16,6 +16,7 @@ from multiprocessing import shared_memory
 import numpy as np
 
 from leeps_drake.env import EnvConfig, LeepsEnv
+from leeps_drake.symmetry import mirror_spec
 from leeps_drake.systems.pd_controller import effective_action_range
 
 
@@ -167,6 +168,7 @@ class ProcessVecEnv(WorkerPool):
         probe = dataclasses.replace(config, num_envs=1)
         self.obs_sizes = LeepsEnv.observation_sizes(probe)
         self.action_bounds = effective_action_range(config.scene.pd)
+        self.mirror = mirror_spec(probe)
         self._shared = SharedArrays(_buffer_specs(self.num_envs, self.obs_sizes))
         a = self._shared.arrays
         self.obs = {k: a[f"obs/{k}"] for k in self.obs_sizes}

@@ -224,11 +224,13 @@ def test_gait_reports_every_joint_and_the_base(smoke_run, tmp_path, capsys):
     gait_mod.main(["--policy", str(smoke_run / "last.pt"), "--envs", "2", "--seconds", "0.3",
                    "--skip", "0.1", "--out", str(out)])
     r = json.loads(out.read_text())
-    assert len(r["joints"]) == 12 and "| RL_hip_joint |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert len(r["joints"]) == 12 and "| RL_hip_joint |" in printed
     for j in r["joints"].values():
         assert 0.0 <= j["action_saturated"] <= 1.0 and 0.0 <= j["beyond_soft_limit"] <= 1.0
         assert j["dq_std"] >= 0.0 and np.isfinite(j["action_mean"])
     assert abs(r["roll_mean"]) < 1.0  # the episodes end by tilt past 1 rad
+    assert r["mirror_error"] >= 0.0 and "mirror error" in printed
     with pytest.raises(SystemExit, match="need 0 <= skip < seconds"):
         gait_mod.main(["--policy", str(smoke_run / "last.pt"), "--seconds", "0.1",
                        "--skip", "0.2"])
@@ -249,6 +251,7 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
 
     class HipOnStop:
         obs_sizes = ckpt.teacher.obs_sizes
+        normalizer = None
 
         def normalize(self, obs):
             return obs
@@ -264,3 +267,5 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
     assert hip["dq_std"] < 0.02 and hip["action_mean"] == pytest.approx(8.0)
     assert hip["action_saturated"] == 1.0 and hip["beyond_soft_limit"] == 1.0
     assert abs(other["dq_mean"]) < 0.05 and other["action_saturated"] == 0.0
+    # Its mirror image drives the rear-right hip with -8 instead: (8^2 + 8^2) / 12 per joint.
+    assert r["mirror_error"] == pytest.approx(128.0 / 12.0)

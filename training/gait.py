@@ -10,7 +10,9 @@ fresh tiles of one kind and difficulty, and averages from --skip seconds in to -
   share of steps with the action beyond the range that moves its target
   (LeepsEnv.action_bounds: the clip or a joint limit) and with q beyond the soft joint limits
   (reward_params.soft_dof_pos_limit);
-* the base: mean roll and pitch [rad] and forward speed [m/s].
+* the base: mean roll and pitch [rad] and forward speed [m/s];
+* the mirror error: the mean over joints and steps of (mu(mirror(o)) - mirror(mu(o)))^2, PPO's
+  mirror loss (ppo.mirror_loss_coef) on these states: 0 for a left-right symmetric policy.
 
 A joint whose q has no spread and whose action lies beyond its bounds is a leg held on its stop;
 a mean roll far from 0 is a lean. Episodes that end before --seconds count until they end.
@@ -39,6 +41,7 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
     from leeps_drake.env import LeepsEnv
     from leeps_drake.observations import quat_to_matrix, roll_pitch_of
     from leeps_drake.robot import DEFAULT_Q, JOINT_NAMES, Q_LOWER, Q_UPPER
+    from training.mirror import ObservationMirror
     if not 0.0 <= skip < seconds:
         raise ValueError(f"need 0 <= skip < seconds, got skip {skip}, seconds {seconds}")
     cfg = checkpoint.env_config
@@ -48,19 +51,28 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
     teacher = checkpoint.teacher
     lo_a, hi_a = env.action_bounds
     lo_q, hi_q = rew.soft_joint_limits(Q_LOWER, Q_UPPER, cfg.reward_params.soft_dof_pos_limit)
+    mirror = ObservationMirror(env.mirror, teacher.obs_sizes, teacher.obs_sizes, env.num_actions)
+    if teacher.normalizer is not None:
+        mirror.set_normalization(*teacher.normalizer.affine(), teacher.normalizer.clip)
     obs = env.reset()
     alive = np.ones(envs, bool)
     dq, act, base = [], [], []  # per kept step: (N, 12), (N, 12), (N, 3); NaN once ended
+    mirror_sq = []  # per kept step: (N,) mean over joints of the squared mirror error
     for step in range(int(round(seconds / cfg.control_dt))):
         with torch.no_grad():
-            a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                            estimated_priv=False, adapted_latent=False).numpy()
+            o = {g: torch.as_tensor(x) for g, x in
+                 teacher.normalize({g: obs[g] for g in teacher.obs_sizes}).items()}
+            a_t = teacher.act(o, estimated_priv=False, adapted_latent=False)
+            a_m = teacher.act(mirror.observations(o), estimated_priv=False, adapted_latent=False)
+            err = (a_m - mirror.actions(a_t)).square().mean(-1).numpy()
+            a = a_t.numpy()
         if step * cfg.control_dt >= skip - 1e-9:
             q, v = env.q_full, env.v_full
             roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
             keep = np.where(alive[:, None], 1.0, np.nan)
             dq.append((q[:, 7:] - DEFAULT_Q) * keep)  # q_full: base pose (7), joints (12)
             act.append(a * keep)
+            mirror_sq.append(np.where(alive, err, np.nan))
             base.append(np.stack([roll, pitch, v[:, 3]], axis=1) * keep)
         obs, _, done, _ = env.step(a)
         alive &= ~done
@@ -78,7 +90,8 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
             "skip": skip, "seed": seed, "joints": joints,
             "roll_mean": float(np.nanmean(base[..., 0])),
             "pitch_mean": float(np.nanmean(base[..., 1])),
-            "forward_speed": float(np.nanmean(base[..., 2]))}
+            "forward_speed": float(np.nanmean(base[..., 2])),
+            "mirror_error": float(np.nanmean(np.array(mirror_sq)))}
 
 
 def main(argv=None):
@@ -102,7 +115,8 @@ def main(argv=None):
     print(f"{args.policy}: iteration {ckpt.iteration}; {args.kind} d = {args.difficulty}, "
           f"{args.envs} episodes, t = {args.skip}-{args.seconds} s")
     print(f"base: roll {r['roll_mean']:+.2f} rad, pitch {r['pitch_mean']:+.2f} rad, forward "
-          f"{r['forward_speed']:.2f} m/s")
+          f"{r['forward_speed']:.2f} m/s; mirror error {r['mirror_error']:.3f} (mean squared "
+          "action units)")
     print("| joint | q - q_default mean | std | action mean | action saturated | beyond soft "
           "limit |\n|---|---|---|---|---|---|")
     for n, j in r["joints"].items():

@@ -43,6 +43,11 @@ class BatchedEnv(Protocol):
     ``action_bounds``, a (2, num_actions) array [lower; upper] of the actions that have an
     effect (beyond them the env saturates them, so their noise moves nothing).
 
+    Optional, for PPO's mirror loss (``ppo.mirror_loss_coef``; the runner checks with getattr):
+    ``mirror``, a dict name -> (index, sign) for every group the actor reads and for "actions":
+    the left-right mirror image of x is ``sign * x[:, index]`` (a signed permutation that undoes
+    itself; leeps_drake/symmetry.py builds the A1's).
+
     Optional, for an exact resume (the runner checks with hasattr): ``state_dict() -> dict`` and
     ``load_state_dict(state: dict) -> None``, the env's full state (RNG, episode clocks,
     curriculum). The dict may hold numpy arrays, python scalars, strings, lists and dicts.

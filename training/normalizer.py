@@ -69,6 +69,10 @@ class ObservationNormalizer:
         self._scale = {g: (1.0 / np.sqrt(s.var + self.epsilon)).astype(np.float32)
                        for g, s in self.stats.items()}
 
+    def affine(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """(shift, scale) per normalized group: normalize(x) = clip((x - shift) * scale)."""
+        return dict(self._shift), dict(self._scale)
+
     def update(self, obs: Mapping[str, np.ndarray]) -> None:
         for g, s in self.stats.items():
             s.update(obs[g])

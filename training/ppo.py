@@ -22,6 +22,7 @@ from torch import nn
 from leeps_drake.policies.actor_critic import TeacherActorCritic
 from leeps_drake.policies.adaptation import AdaptationModule
 from leeps_drake.policies.estimator import Estimator
+from training.mirror import ObservationMirror
 from training.storage import RolloutStorage
 
 
@@ -66,6 +67,10 @@ class PPOConfig:
     # so no noise sample there changes anything and the surrogate has no gradient to bring it
     # back; this term does. Needs an env with action_bounds (interface.BatchedEnv).
     bounds_loss_coef: float = 0.0
+    # > 0: add coef * mean over batch and action dims of (mu(mirror(o)) - mirror(sg(mu(o))))^2,
+    # rsl_rl's symmetry ("mirror") loss: the mean action in the left-right mirrored state should
+    # be the mirrored mean action. Needs an env with a mirror (interface.BatchedEnv).
+    mirror_loss_coef: float = 0.0
     normalize_advantages: bool = True  # over the whole rollout (rsl_rl v1)
     estimator_learning_rate: float = 1e-4  # Adam, EP
     # Act on the estimator's x^p_t instead of the true one during rollouts (EP's
@@ -117,7 +122,7 @@ class PPO:
     def __init__(self, actor_critic: TeacherActorCritic, cfg: PPOConfig, *,
                  estimator: Estimator | None = None,
                  adaptation: AdaptationModule | None = None,
-                 action_bounds=None):
+                 action_bounds=None, mirror=None, obs_sizes=None):
         self.cfg = cfg
         self.actor_critic = actor_critic
         self.estimator = estimator
@@ -147,6 +152,15 @@ class PPO:
             if self.action_bounds.shape != (2, actor_critic.num_actions):
                 raise ValueError(f"action_bounds must be (2, {actor_critic.num_actions}), got "
                                  f"{tuple(self.action_bounds.shape)}")
+        if cfg.mirror_loss_coef < 0:
+            raise ValueError(f"ppo.mirror_loss_coef must be >= 0, got {cfg.mirror_loss_coef}")
+        self.mirror = None
+        if cfg.mirror_loss_coef > 0:
+            if mirror is None or obs_sizes is None:
+                raise ValueError("ppo.mirror_loss_coef > 0 needs an env with a mirror "
+                                 "(training/interface.py)")
+            self.mirror = ObservationMirror(mirror, obs_sizes, actor_critic.input_groups(),
+                                            actor_critic.num_actions)
         self.learning_rate = cfg.learning_rate
         self.optimizer = torch.optim.Adam(actor_critic.parameters(), lr=cfg.learning_rate)
         self.estimator_optimizer = (torch.optim.Adam(estimator.parameters(),
@@ -239,6 +253,10 @@ class PPO:
                 bounds = bounds_loss(ev.mean, self.action_bounds)
                 loss = loss + cfg.bounds_loss_coef * bounds
                 metrics["bounds_loss"] = bounds.item()
+            if self.mirror is not None:
+                mirrored = self.mirror_loss(batch.obs, None if batch.overrides else ev.mean)
+                loss = loss + cfg.mirror_loss_coef * mirrored
+                metrics["mirror_loss"] = mirrored.item()
             if cfg.roa.enabled:
                 reg = roa_regularization(self.actor_critic.encode_factors(batch.obs),
                                          batch.extras["z_hist"])
@@ -263,6 +281,22 @@ class PPO:
         if self.uses_adapted_latent(iteration):
             result["adaptation_loss"] = self.update_adaptation(storage)
         return result
+
+    def mirror_loss(self, obs, mean: torch.Tensor | None = None) -> torch.Tensor:
+        """mean (mu(mirror(obs)) - mirror(sg(mu(obs))))^2; `mean` = mu(obs) if already known.
+
+        Both sides read the actor's own inputs (no estimator or adapted-latent override: the
+        mirror of a latent is unknown)."""
+        with torch.no_grad():
+            target = self.mirror.actions(self.actor_critic.act_inference(obs) if mean is None
+                                         else mean)
+        mirrored = self.actor_critic.act_inference({**obs, **self.mirror.observations(obs)})
+        return (mirrored - target).square().mean()
+
+    def set_normalization(self, normalizer) -> None:
+        """The observation normalization of the next rollout (for the mirror loss)."""
+        if self.mirror is not None and normalizer is not None:
+            self.mirror.set_normalization(*normalizer.affine(), normalizer.clip)
 
     def update_adaptation(self, storage: RolloutStorage) -> float:
         """Fit phi to sg(z_priv) on this rollout: mean ||sg(z_priv) - z_hist||_2."""

@@ -43,7 +43,8 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
     ac, est, adapt = build_teacher(env.obs_sizes, env.num_actions, cfg.policy, cfg.estimator,
                                    cfg.adaptation, cfg.ppo.roa.enabled)
     ppo = PPO(ac, cfg.ppo, estimator=est, adaptation=adapt,
-              action_bounds=getattr(env, "action_bounds", None))
+              action_bounds=getattr(env, "action_bounds", None),
+              mirror=getattr(env, "mirror", None), obs_sizes=env.obs_sizes)
     groups = required_groups(ac, est, adapt)
     sizes = {g: env.obs_sizes[g] for g in groups}
     normalizer = ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)
@@ -115,10 +116,12 @@ class ChunkedRolloutWorkers(WorkerPool):
 
     def __init__(self, env_factory, num_envs: int, num_workers: int, teacher_cfg, obs_sizes,
                  num_actions: int, override_sizes: dict[str, int], groups, *,
-                 action_bounds: np.ndarray | None = None):
+                 action_bounds: np.ndarray | None = None, mirror: dict | None = None):
         self.num_envs, self.num_actions = num_envs, num_actions
         if action_bounds is not None:  # the optional BatchedEnv attribute, for PPO's bounds loss
             self.action_bounds = np.asarray(action_bounds, dtype=float)
+        if mirror is not None:  # the optional BatchedEnv attribute, for PPO's mirror loss
+            self.mirror = mirror
         self.obs_sizes = dict(obs_sizes)
         self.T = teacher_cfg.ppo.num_steps_per_env
         self.groups = list(groups)

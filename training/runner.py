@@ -58,7 +58,8 @@ class OnPolicyRunner:
             cfg.ppo.roa.enabled)
         self.ppo = PPO(self.actor_critic, cfg.ppo, estimator=self.estimator,
                        adaptation=self.adaptation,
-                       action_bounds=getattr(env, "action_bounds", None))
+                       action_bounds=getattr(env, "action_bounds", None),
+                       mirror=getattr(env, "mirror", None), obs_sizes=env.obs_sizes)
         self.groups = required_groups(self.actor_critic, self.estimator, self.adaptation)
         sizes = {g: env.obs_sizes[g] for g in self.groups}
         self.normalizer = (ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)
@@ -106,6 +107,7 @@ class OnPolicyRunner:
 
     def _collect(self, sums: dict[str, float], counts: dict[str, float]) -> float:
         """One rollout into the storage; returns the sum of rewards. Fills per-term sums."""
+        self.ppo.set_normalization(self.normalizer)  # the rollout's, for the mirror loss
         if hasattr(self.env, "collect"):
             return self._collect_chunk(sums, counts)
         gamma = self.cfg.ppo.gamma

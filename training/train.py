@@ -142,6 +142,7 @@ def make_rollout_env(cfg: TrainRunConfig):
     import functools
 
     from leeps_drake.env import LeepsEnv
+    from leeps_drake.symmetry import mirror_spec
     from leeps_drake.systems.pd_controller import effective_action_range
     from leeps_drake.vec_env import leeps_env_factory
     from training.ppo import PPO
@@ -152,11 +153,13 @@ def make_rollout_env(cfg: TrainRunConfig):
     ac, est, adapt = build_teacher(obs_sizes, 12, t.policy, t.estimator, t.adaptation,
                                    t.ppo.roa.enabled)
     bounds = effective_action_range(cfg.env.scene.pd)
-    ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt, action_bounds=bounds)
+    mirror = mirror_spec(cfg.env)
+    ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt, action_bounds=bounds, mirror=mirror,
+              obs_sizes=obs_sizes)
     return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),
                                  cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,
                                  ppo.override_sizes(), required_groups(ac, est, adapt),
-                                 action_bounds=bounds)
+                                 action_bounds=bounds, mirror=mirror)
 
 
 def _plot(run_dir: Path) -> None:

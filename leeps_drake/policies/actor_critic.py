@@ -115,6 +115,14 @@ class TeacherActorCritic(nn.Module):
                 sizes[key] = enc.latent_size
         return sizes
 
+    def input_groups(self) -> list[str]:
+        """The observation groups the actor reads: s_t's, then the encoders' (unique)."""
+        groups = list(self.state_groups)
+        for enc in (self.scan_encoder, self.apex_encoder, self.factor_encoder):
+            if enc is not None and enc.group not in groups:
+                groups.append(enc.group)
+        return groups
+
     def encode_factors(self, obs: Obs) -> torch.Tensor:
         """z_t = mu(e_t), the environment latent that ROA regularizes."""
         if self.factor_encoder is None:

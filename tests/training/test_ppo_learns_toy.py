@@ -66,3 +66,23 @@ def test_bounds_loss_pulls_the_mean_action_inside_the_env_bounds(tmp_path):
     rows = csv.DictReader((tmp_path / "progress.csv").open())
     loss = [float(r["Loss/bounds_loss"]) for r in rows]
     assert loss[-1] < 0.5 * max(loss[:3])
+
+
+def test_mirror_loss_makes_the_policy_mirror_symmetric(tmp_path):
+    """The toy task is symmetric under y -> -y. Over 10 iterations the policy trained with a
+    large mirror-loss coefficient ends far more symmetric than one trained with a negligible
+    one (the loss is logged either way; the runner takes the mirror from the env)."""
+    def final_mirror_loss(coef, run_dir):
+        env_cfg = ToyEnvConfig(num_envs=16, seed=3)
+        env = ToyPointMassEnv(env_cfg)
+        flip = (np.arange(2), np.array([1.0, -1.0]))
+        env.mirror = {"proprio": (np.arange(4), np.array([1.0, -1.0, 1.0, -1.0])),
+                      "priv": flip, "actions": flip}
+        cfg = toy_teacher_config(env_cfg, seed=3, num_steps_per_env=8)
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, mirror_loss_coef=coef))
+        OnPolicyRunner(env, cfg, run_dir).learn(10)
+        rows = list(csv.DictReader((run_dir / "progress.csv").open()))
+        return np.mean([float(r["Loss/mirror_loss"]) for r in rows[-3:]])
+
+    free = final_mirror_loss(1e-9, tmp_path / "free")
+    assert final_mirror_loss(10.0, tmp_path / "mirrored") < 0.3 * free

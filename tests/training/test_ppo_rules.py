@@ -109,3 +109,54 @@ def test_bounds_loss_needs_action_bounds():
     with pytest.raises(ValueError, match=r"action_bounds must be \(2, 2\)"):
         PPO(ac, cfg, action_bounds=np.zeros((2, 3)))
     PPO(ac, cfg, action_bounds=np.array([[-1, -1], [1, 1.0]]))
+
+
+def _toy_mirror():
+    """The toy env's y -> -y: proprio [g-p (2), last action (2)], priv v (2), actions (2)."""
+    flip = (np.arange(2), np.array([1.0, -1.0]))
+    return {"proprio": (np.arange(4), np.array([1.0, -1.0, 1.0, -1.0])), "priv": flip,
+            "actions": flip}
+
+
+def test_mirror_of_normalized_groups_is_the_normalized_mirror():
+    from training.mirror import ObservationMirror
+    from training.normalizer import ObservationNormalizer
+    rng = np.random.default_rng(0)
+    spec = {"a": (np.array([1, 0, 2]), np.array([-1.0, -1.0, 1.0])), "actions": (np.arange(1),
+                                                                                np.ones(1))}
+    norm = ObservationNormalizer({"a": 3}, clip=50.0)
+    norm.update({"a": rng.normal(loc=[1.0, -2.0, 0.5], scale=[0.5, 2.0, 3.0], size=(100, 3))})
+    mirror = ObservationMirror(spec, {"a": 3}, ["a"], 1)
+    mirror.set_normalization(*norm.affine(), norm.clip)
+    x = rng.normal(size=(7, 3))
+    x_m = x[:, [1, 0, 2]] * [-1.0, -1.0, 1.0]
+    got = mirror.observations({"a": torch.as_tensor(norm.normalize({"a": x})["a"])})["a"]
+    torch.testing.assert_close(got, torch.as_tensor(norm.normalize({"a": x_m})["a"]),
+                               atol=1e-5, rtol=1e-5)
+
+
+def test_mirror_loss_needs_a_mirror_of_every_actor_group():
+    from leeps_drake.policies.actor_critic import PolicyConfig, TeacherActorCritic
+    from training.ppo import PPO, PPOConfig, RoaConfig
+    ac = TeacherActorCritic({"proprio": 4, "priv": 2}, 2, PolicyConfig(
+        critic_groups=["proprio"], scan_encoder=EncoderConfig(enabled=False),
+        apex_encoder=EncoderConfig(enabled=False), factor_encoder=EncoderConfig(enabled=False),
+        actor_hidden=[8], critic_hidden=[8]))
+    sizes = {"proprio": 4, "priv": 2}
+    cfg = PPOConfig(mirror_loss_coef=1.0, roa=RoaConfig(enabled=False))
+    with pytest.raises(ValueError, match="mirror_loss_coef > 0 needs an env with a mirror"):
+        PPO(ac, cfg)
+    spec = _toy_mirror()
+    with pytest.raises(ValueError, match="the env's mirror has no priv"):
+        PPO(ac, cfg, mirror={k: v for k, v in spec.items() if k != "priv"}, obs_sizes=sizes)
+    with pytest.raises(ValueError, match="mirror of 'priv' does not undo itself"):
+        PPO(ac, cfg, mirror=dict(spec, priv=(np.array([1, 0]), np.array([1.0, -1.0]))),
+            obs_sizes=sizes)
+    ppo = PPO(ac, cfg, mirror=spec, obs_sizes=sizes)
+    obs = {"proprio": torch.randn(16, 4), "priv": torch.randn(16, 2)}
+    assert ppo.mirror_loss(obs).item() > 0
+    # A policy that is odd in y (zero weights but the output bias, which is 0 in y) has none.
+    with torch.no_grad():
+        for p in ac.actor.parameters():
+            p.zero_()
+    assert ppo.mirror_loss(obs).item() == 0.0

@@ -14,7 +14,7 @@ from training.train import TrainRunConfig, make_rollout_env  # noqa: E402
 
 def test_chunked_workers_feed_the_runner(tmp_path):
     cfg = load_config(TrainRunConfig, REPO / "training" / "configs" / "smoke.yaml",
-                      "{workers: 2, rollout: chunked, teacher: {ppo: {bounds_loss_coef: 0.01}}}")
+                      "{workers: 2, rollout: chunked, teacher: {ppo: {bounds_loss_coef: 0.01, mirror_loss_coef: 0.1}}}")
     env = make_rollout_env(cfg)
     try:
         runner = OnPolicyRunner(env, cfg.teacher, tmp_path)
@@ -34,8 +34,10 @@ def test_chunked_workers_feed_the_runner(tmp_path):
         assert torch.isfinite(st.returns).all()
         runner.learn(1)
         assert (tmp_path / "progress.csv").is_file()
-        # The bounds loss reached the learner (and the workers' PPO accepted the env's bounds).
-        assert "Loss/bounds_loss" in (tmp_path / "progress.csv").read_text().splitlines()[0]
+        # The bounds loss reached the learner (and the workers' PPO accepted the env's bounds),
+        header = (tmp_path / "progress.csv").read_text().splitlines()[0]
+        assert "Loss/bounds_loss" in header
+        assert "Loss/mirror_loss" in header  # and the mirror loss, with the env's mirror
         assert len(env.curriculum_state()) == 2
     finally:
         env.close()
