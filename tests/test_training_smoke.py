@@ -244,7 +244,7 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
 
     import torch
 
-    from leeps_drake.robot import DEFAULT_Q, Q_UPPER
+    from leeps_drake.robot import DEFAULT_Q, Q_LOWER, Q_UPPER
     from leeps_drake.systems.policy import load_policy_checkpoint
     from training import gait as gait_mod
     ckpt = load_policy_checkpoint(smoke_run / "last.pt")
@@ -269,3 +269,10 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
     assert abs(other["dq_mean"]) < 0.05 and other["action_saturated"] == 0.0
     # Its mirror image drives the rear-right hip with -8 instead: (8^2 + 8^2) / 12 per joint.
     assert r["mirror_error"] == pytest.approx(128.0 / 12.0)
+    # Acting with the mirror image puts the rear-right hip on its lower stop instead.
+    r = gait_mod.gait(dataclasses.replace(ckpt, teacher=HipOnStop()), envs=2, seconds=1.0,
+                      mirrored=True)
+    hip, other = r["joints"]["RR_hip_joint"], r["joints"]["FR_hip_joint"]
+    assert hip["dq_mean"] == pytest.approx(Q_LOWER[9] - DEFAULT_Q[9], abs=0.03)
+    assert hip["action_mean"] == pytest.approx(-8.0) and hip["action_saturated"] == 1.0
+    assert abs(other["dq_mean"]) < 0.05 and r["mirrored"]

@@ -1,7 +1,7 @@
 """How a teacher checkpoint walks: per joint and per base axis, over its deterministic episodes.
 
     python -m training.gait --policy runs/teacher2/last.pt [--kind flat] [--difficulty 0]
-        [--envs 8] [--seconds 3] [--skip 0.5] [--out gait.json]
+        [--envs 8] [--seconds 3] [--skip 0.5] [--mirrored] [--out gait.json]
 
 Runs --envs episodes of the deterministic policy (the Gaussian mean, as training/evaluate.py) on
 fresh tiles of one kind and difficulty, and averages from --skip seconds in to --seconds:
@@ -13,6 +13,9 @@ fresh tiles of one kind and difficulty, and averages from --skip seconds in to -
 * the base: mean roll and pitch [rad] and forward speed [m/s];
 * the mirror error: the mean over joints and steps of (mu(mirror(o)) - mirror(mu(o)))^2, PPO's
   mirror loss (ppo.mirror_loss_coef) on these states: 0 for a left-right symmetric policy.
+
+--mirrored acts with the policy's mirror image, a -> mirror(mu(mirror(o))): with a correct mirror
+it walks as well as the policy itself, with roll (and the legs' roles) swapped left for right.
 
 A joint whose q has no spread and whose action lies beyond its bounds is a leg held on its stop;
 a mean roll far from 0 is a lean. Episodes that end before --seconds count until they end.
@@ -33,7 +36,8 @@ GAIT_SEED = 123  # env seed, as training/evaluate.py's EVAL_SEED
 
 
 def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
-         seconds: float = 3.0, skip: float = 0.5, seed: int = GAIT_SEED) -> dict:
+         seconds: float = 3.0, skip: float = 0.5, seed: int = GAIT_SEED,
+         mirrored: bool = False) -> dict:
     """The statistics the module docstring lists, as a dict (joints keyed by name)."""
     import torch
 
@@ -65,7 +69,7 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
             a_t = teacher.act(o, estimated_priv=False, adapted_latent=False)
             a_m = teacher.act(mirror.observations(o), estimated_priv=False, adapted_latent=False)
             err = (a_m - mirror.actions(a_t)).square().mean(-1).numpy()
-            a = a_t.numpy()
+            a = (mirror.actions(a_m) if mirrored else a_t).numpy()
         if step * cfg.control_dt >= skip - 1e-9:
             q, v = env.q_full, env.v_full
             roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
@@ -87,7 +91,7 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
                   "action_saturated": float(beyond_a[j]), "beyond_soft_limit": float(beyond_q[j])}
               for j, n in enumerate(JOINT_NAMES)}
     return {"kind": kind, "difficulty": difficulty, "envs": envs, "seconds": seconds,
-            "skip": skip, "seed": seed, "joints": joints,
+            "skip": skip, "seed": seed, "mirrored": mirrored, "joints": joints,
             "roll_mean": float(np.nanmean(base[..., 0])),
             "pitch_mean": float(np.nanmean(base[..., 1])),
             "forward_speed": float(np.nanmean(base[..., 2])),
@@ -102,6 +106,8 @@ def main(argv=None):
     ap.add_argument("--envs", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--skip", type=float, default=0.5)
+    ap.add_argument("--mirrored", action="store_true",
+                    help="act with the policy's mirror image (checks the mirror)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     from leeps_drake.systems.policy import load_policy_checkpoint
@@ -109,11 +115,13 @@ def main(argv=None):
         raise SystemExit(f"gait.py: error: policy file {args.policy} does not exist")
     try:
         ckpt = load_policy_checkpoint(args.policy)
-        r = gait(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.skip)
+        r = gait(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.skip,
+                 mirrored=args.mirrored)
     except ValueError as e:
         raise SystemExit(f"gait.py: error: {e}")
     print(f"{args.policy}: iteration {ckpt.iteration}; {args.kind} d = {args.difficulty}, "
-          f"{args.envs} episodes, t = {args.skip}-{args.seconds} s")
+          f"{args.envs} episodes, t = {args.skip}-{args.seconds} s"
+          + (", the policy's mirror image" if args.mirrored else ""))
     print(f"base: roll {r['roll_mean']:+.2f} rad, pitch {r['pitch_mean']:+.2f} rad, forward "
           f"{r['forward_speed']:.2f} m/s; mirror error {r['mirror_error']:.3f} (mean squared "
           "action units)")
