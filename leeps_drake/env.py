@@ -132,7 +132,6 @@ class LeepsEnv:
                                                     config.reward_params.soft_dof_pos_limit)
         # (2, 12) the actions that move a joint target (interface.BatchedEnv.action_bounds)
         self.action_bounds = effective_action_range(self._pd)
-        self.mirror = mirror_spec(config)  # the left-right mirror (interface.BatchedEnv.mirror)
         self._substeps = int(round(config.control_dt / config.scene.physics.time_step))
         self._steps = np.zeros(n, int)  # policy steps since each env's reset
         if config.depth_enabled:
@@ -140,6 +139,12 @@ class LeepsEnv:
             self._depth_every = int(round(1.0 / (d.update_rate * config.control_dt)))
             self._depth_buf = np.zeros((n, d.latency_frames + 1, d.out_height * d.out_width),
                                        np.float32)
+
+    @property
+    def mirror(self) -> dict:
+        """The left-right mirror of every group and the actions (interface.BatchedEnv.mirror);
+        ValueError for a config without one (asymmetric scan grids)."""
+        return mirror_spec(self.cfg)
 
     @staticmethod
     def observation_sizes(config: EnvConfig) -> dict[str, int]:

@@ -13,7 +13,9 @@ Mirrored quantities, in the base (yaw) frame with x forward, y left:
     and the joint-wise factors map the same way (motor strength is a scale: not negated)
     scan and apex dots (x, y) -> (x, -y): the grids are symmetric about y = 0
     depth image columns reversed (the camera sits on the centre line)
-Scalars (distance, time, heights, mass, friction, latency) stay as they are.
+Scalars (distance, time, heights, mass, friction, latency) stay as they are. The mirror is exact
+for the task and the kinematics; the model's trunk is a hair off symmetric (its COM sits 2.2 mm
+left of the centre line, a1_parameters.yaml), which the mirror ignores.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ import numpy as np
 
 from leeps_drake.observations import (FACTOR, FACTOR_SIZE, PRIV, PRIV_SIZE, PROPRIO,
                                       PROPRIO_SIZE)
-from leeps_drake.robot import LEGS
+from leeps_drake.robot import CAMERA_P_BC, LEGS
 from leeps_drake.systems.scan_dots import scan_points
 
 Mirror = tuple[np.ndarray, np.ndarray]  # (index (n,) int, sign (n,) float)
@@ -112,7 +114,12 @@ def mirror_spec(config) -> dict[str, Mirror]:
             "factors": factor_mirror(), "history": history_mirror(config.history_length),
             "actions": joint_mirror()}
     if config.depth_enabled:
-        spec["depth"] = image_mirror(config.depth.out_height, config.depth.out_width)
+        d = config.depth
+        if d.crop_left != d.crop_right or abs(CAMERA_P_BC[1]) > 1e-9:
+            raise ValueError(f"the depth image has no mirror: it needs the camera on the centre "
+                             f"line (y = {CAMERA_P_BC[1]:g}) and crop_left == crop_right "
+                             f"({d.crop_left}, {d.crop_right})")
+        spec["depth"] = image_mirror(d.out_height, d.out_width)
     return spec
 
 

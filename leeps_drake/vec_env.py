@@ -161,6 +161,11 @@ class ProcessVecEnv(WorkerPool):
 
     num_actions = 12
 
+    @property
+    def mirror(self) -> dict:
+        """As LeepsEnv.mirror."""
+        return mirror_spec(self._probe)
+
     def __init__(self, config: EnvConfig, num_workers: int):
         config.validate()  # here, not first inside a worker
         self.num_envs = config.num_envs
@@ -168,7 +173,7 @@ class ProcessVecEnv(WorkerPool):
         probe = dataclasses.replace(config, num_envs=1)
         self.obs_sizes = LeepsEnv.observation_sizes(probe)
         self.action_bounds = effective_action_range(config.scene.pd)
-        self.mirror = mirror_spec(probe)
+        self._probe = probe
         self._shared = SharedArrays(_buffer_specs(self.num_envs, self.obs_sizes))
         a = self._shared.arrays
         self.obs = {k: a[f"obs/{k}"] for k in self.obs_sizes}

@@ -103,3 +103,14 @@ def test_env_exposes_its_mirror():
     cfg = dataclasses.replace(EnvConfig(), num_envs=1)
     env = LeepsEnv(cfg)
     assert set(env.mirror) == set(env.obs_sizes) | {"actions"}
+
+
+def test_a_config_without_a_mirror_builds_and_fails_only_when_the_mirror_is_asked_for():
+    from leeps_drake.systems.scan_dots import ScanGrid
+    scan = dataclasses.replace(EnvConfig().scan, terrain_grids=[ScanGrid(0.0, 0.6, 0.0, 0.3, 0.1)])
+    env = LeepsEnv(dataclasses.replace(EnvConfig(), num_envs=1, scan=scan))
+    with pytest.raises(ValueError, match="has no mirror image"):
+        env.mirror
+    depth = dataclasses.replace(EnvConfig().depth, crop_left=3)
+    with pytest.raises(ValueError, match="crop_left == crop_right"):
+        mirror_spec(dataclasses.replace(EnvConfig(), depth_enabled=True, depth=depth))

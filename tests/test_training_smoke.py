@@ -56,6 +56,14 @@ def test_bad_config_key_is_one_clear_error(tmp_path):
                     "--set", "{env: {curriculum: {kindz: [flat]}}}"])
 
 
+def test_mirror_loss_on_an_env_without_a_mirror_is_one_clear_error(tmp_path):
+    grid = "{x_min: 0.0, x_max: 0.6, y_min: 0.0, y_max: 0.3, spacing: 0.1}"
+    with pytest.raises(SystemExit, match=r"train.py: error: scan dot .* has no mirror image"):
+        train.main(["--config", str(SMOKE), "--run-dir", str(tmp_path / "x"), "--set",
+                    f"{{env: {{scan: {{terrain_grids: [{grid}]}}}}, "
+                    "teacher: {ppo: {mirror_loss_coef: 0.1}}}"])
+
+
 def test_checkpoint_drives_simulate_headless(smoke_run):
     out = simulate.run(simulate.parse_args(["--policy", str(smoke_run / "last.pt"),
                                             "--terrain", "barrier", "--duration", "0.3"]))

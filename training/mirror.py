@@ -7,7 +7,10 @@ so the mirror of a normalized group is affine: with raw x_i' = s_i x_{p_i},
     x_n'[i] = s_i (scale_i / scale_{p_i}) x_n[p_i] + (s_i shift_{p_i} - shift_i) scale_i,
 
 clipped like the normalizer's output. The normalization is the one the stored rollout was
-normalized with (`set_normalization`, taken before each rollout).
+normalized with (`set_normalization`, taken before each rollout): exact with the chunked rollout
+workers, which act on statistics frozen for the rollout; in a serial rollout the statistics move
+a little every step, so the map is that of the rollout's first step (the drift shrinks as the
+statistics settle). A value the normalizer clipped is mirrored from its clipped value.
 """
 from __future__ import annotations
 

@@ -44,7 +44,8 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                                    cfg.adaptation, cfg.ppo.roa.enabled)
     ppo = PPO(ac, cfg.ppo, estimator=est, adaptation=adapt,
               action_bounds=getattr(env, "action_bounds", None),
-              mirror=getattr(env, "mirror", None), obs_sizes=env.obs_sizes)
+              mirror=(getattr(env, "mirror", None) if cfg.ppo.mirror_loss_coef > 0 else None),
+              obs_sizes=env.obs_sizes)
     groups = required_groups(ac, est, adapt)
     sizes = {g: env.obs_sizes[g] for g in groups}
     normalizer = ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)

@@ -59,7 +59,8 @@ class OnPolicyRunner:
         self.ppo = PPO(self.actor_critic, cfg.ppo, estimator=self.estimator,
                        adaptation=self.adaptation,
                        action_bounds=getattr(env, "action_bounds", None),
-                       mirror=getattr(env, "mirror", None), obs_sizes=env.obs_sizes)
+                       mirror=(getattr(env, "mirror", None) if cfg.ppo.mirror_loss_coef > 0
+                               else None), obs_sizes=env.obs_sizes)
         self.groups = required_groups(self.actor_critic, self.estimator, self.adaptation)
         sizes = {g: env.obs_sizes[g] for g in self.groups}
         self.normalizer = (ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)

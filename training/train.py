@@ -108,10 +108,17 @@ def main(argv=None):
     (run_dir / "config.yaml").write_text(text)
     with open(run_dir / "commands.txt", "a") as f:
         f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
-    env = make_rollout_env(cfg)
-    runner = OnPolicyRunner(env, cfg.teacher, run_dir, config_text=text,
-                            extra_state=lambda: {"curriculum": env.curriculum_state(),
-                                                 "env_config": dump_config(cfg.env)})
+    try:
+        env = make_rollout_env(cfg)
+    except ValueError as e:  # e.g. a loss the env cannot serve (no mirror)
+        raise SystemExit(f"train.py: error: {e}")
+    try:
+        runner = OnPolicyRunner(env, cfg.teacher, run_dir, config_text=text,
+                                extra_state=lambda: {"curriculum": env.curriculum_state(),
+                                                     "env_config": dump_config(cfg.env)})
+    except ValueError as e:
+        env.close()
+        raise SystemExit(f"train.py: error: {e}")
     try:
         if args.resume is not None:
             extra = runner.resume(run_dir / "last.pt")
@@ -153,7 +160,7 @@ def make_rollout_env(cfg: TrainRunConfig):
     ac, est, adapt = build_teacher(obs_sizes, 12, t.policy, t.estimator, t.adaptation,
                                    t.ppo.roa.enabled)
     bounds = effective_action_range(cfg.env.scene.pd)
-    mirror = mirror_spec(cfg.env)
+    mirror = mirror_spec(cfg.env) if t.ppo.mirror_loss_coef > 0 else None
     ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt, action_bounds=bounds, mirror=mirror,
               obs_sizes=obs_sizes)
     return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),

@@ -155,7 +155,7 @@ def test_mirror_loss_needs_a_mirror_of_every_actor_group():
     ppo = PPO(ac, cfg, mirror=spec, obs_sizes=sizes)
     obs = {"proprio": torch.randn(16, 4), "priv": torch.randn(16, 2)}
     assert ppo.mirror_loss(obs).item() > 0
-    # A policy that is odd in y (zero weights but the output bias, which is 0 in y) has none.
+    # A policy that acts 0 everywhere is its own mirror image.
     with torch.no_grad():
         for p in ac.actor.parameters():
             p.zero_()
