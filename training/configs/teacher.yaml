@@ -146,15 +146,15 @@ teacher:
     # through the advantages of noise samples that all act the same. At 25765 the excess was
     # ~6 action units on the rear-left hip and calf each (loss ~86 x coef).
     bounds_loss_coef: 0.01
-    # From runs/teacher2 iteration 30361 (rsl_rl's mirror loss; its configs' usual 0.1): the
-    # mean action in the left-right mirrored state (leeps_drake/symmetry.py) should be the
-    # mirrored mean action. The lean outlived the three-legged gait: at iteration 29500 the
-    # robots still walked flat ground at roll -0.20 rad (gait tool, 8 episodes), and on the
-    # 16-episode grid at 28209 the mean roll was negative in every stairs d = 0 episode
-    # (-0.09 to -0.28) and tilts were the commonest end. The gait tool's mirror error (this
-    # loss on the deterministic policy, flat ground): teacher.pt 60.1, iteration 29500 8.6,
-    # runs/flat_sprint8 (600 iterations, roll +0.05) 3.1.
-    mirror_loss_coef: 0.1
+    # Off (0). Tried in runs/teacher2 over iterations 30361-30596 at 0.1 (rsl_rl's mirror loss;
+    # its configs' usual value), against the lean: at 30361 the robots walked flat ground at roll
+    # -0.16 rad with a mirror error of 7.5 (gait tool: this loss on the deterministic policy;
+    # teacher.pt 60.1, runs/flat_sprint8 3.1). In 236 iterations the lean went (roll -0.00,
+    # mirror error 1.6, the loss in training 4.1 -> 1.5) but the robots slowed (1.35 -> 0.93 m/s
+    # on flat) and training success fell from 0.50 to 0.32 (means over 30000-30360 and
+    # 30540-30596; log bridge level 3.9 -> 1.0, stairs 4.1 -> 3.2), and the update took 0.58-0.86
+    # s instead of 0.44. The run went back to 30361 without it (runs/teacher2/mirror_trial/).
+    mirror_loss_coef: 0.0
 iterations: 100000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
