@@ -114,3 +114,24 @@ def test_a_config_without_a_mirror_builds_and_fails_only_when_the_mirror_is_aske
     depth = dataclasses.replace(EnvConfig().depth, crop_left=3)
     with pytest.raises(ValueError, match="crop_left == crop_right"):
         mirror_spec(dataclasses.replace(EnvConfig(), depth_enabled=True, depth=depth))
+
+
+def test_the_urdf_puts_the_feet_of_mirrored_joint_angles_at_the_mirror_images():
+    """The model's own kinematics (hip axes, link offsets), not only the closed form."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from leeps_drake.robot import add_a1, standing_positions
+    plant = MultibodyPlant(0.0)
+    h = add_a1(plant)
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    base = h.base_body.body_frame()
+
+    def feet(q_joints):
+        plant.SetPositions(ctx, standing_positions(plant, h, [0.0, 0.0, 0.5], 0.0, q_joints))
+        return np.array([plant.CalcPointsPositions(ctx, b.body_frame(), np.zeros(3), base)[:, 0]
+                         for b in h.foot_bodies])
+
+    for q in DEFAULT_Q + 0.3 * np.random.default_rng(2).normal(size=(3, 12)):
+        np.testing.assert_allclose(feet(apply_mirror(q, joint_mirror())),
+                                   feet(q)[[1, 0, 3, 2]] @ M, atol=1e-9)
