@@ -154,7 +154,11 @@ teacher:
     # on flat) and training success fell from 0.50 to 0.32 (means over 30000-30360 and
     # 30540-30596; log bridge level 3.9 -> 1.0, stairs 4.1 -> 3.2), and the update took 0.58-0.86
     # s instead of 0.44. The run went back to 30361 without it (runs/teacher2/mirror_trial/).
-    mirror_loss_coef: 0.0
+    # From iteration 31691 0.01, a tenth: at 30361 most failures at d = 0.5 were roll tilts of
+    # robots that leaned (32 episodes each: 7 of 8 stairs, 5 of 7 rough failures ended past
+    # roll 1 rad; mean roll in them -0.06 to -0.26), so the lean is worth removing, if slowly
+    # enough for PPO to keep the skills.
+    mirror_loss_coef: 0.01
 iterations: 100000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
