@@ -200,7 +200,7 @@ teacher:
     max_learning_rate: 0.01
     max_grad_norm: 1.0
     bounds_loss_coef: 0.01
-    mirror_loss_coef: 0.0
+    mirror_loss_coef: 0.01
     normalize_advantages: true
     estimator_learning_rate: 0.0001
     use_estimated_priv: false

@@ -157,7 +157,10 @@ teacher:
     # From iteration 31691 0.01, a tenth: at 30361 most failures at d = 0.5 were roll tilts of
     # robots that leaned (32 episodes each: 7 of 8 stairs, 5 of 7 rough failures ended past
     # roll 1 rad; mean roll in them -0.06 to -0.26), so the lean is worth removing, if slowly
-    # enough for PPO to keep the skills.
+    # enough for PPO to keep the skills. Over 31691-33396 the loss fell 4.2 -> 2.3 and training
+    # success held at 0.49-0.50; at 33397 the robots walk flat at roll -0.02 rad (mirror error
+    # 3.1, -0.12 and 6.9 at 31691) and d = 0.5 (32 episodes) gave rough 0.91, slope 0.84,
+    # stairs 0.72 (31691: 0.91, 0.84, 0.69).
     mirror_loss_coef: 0.01
 iterations: 100000
 workers: 2
