@@ -3,7 +3,7 @@
 A mirror is a signed permutation per group: ``mirrored[:, i] = sign[i] * x[:, index[i]]``
 (``apply_mirror``). It is what PPO's mirror loss (``ppo.mirror_loss_coef``, rsl_rl's symmetry
 loss) needs from an env: ``mirror_spec(config)`` gives it for every group the env produces, and
-the key "actions" for the actions; ``LeepsEnv.mirror`` holds it (interface.BatchedEnv).
+the key "actions" for the actions; ``LeepsEnv.mirror`` gives it (interface.BatchedEnv).
 
 Mirrored quantities, in the base (yaw) frame with x forward, y left:
     vectors (v_x, v_y, v_z) -> (v_x, -v_y, v_z)     lin_vel_b, gravity_b, goal_dir_b

@@ -43,7 +43,7 @@ class BatchedEnv(Protocol):
     ``action_bounds``, a (2, num_actions) array [lower; upper] of the actions that have an
     effect (beyond them the env saturates them, so their noise moves nothing).
 
-    Optional, for PPO's mirror loss (``ppo.mirror_loss_coef``; the runner checks with getattr):
+    Optional, for PPO's mirror loss (``ppo.mirror_loss_coef``; asked for only when it is on):
     ``mirror``, a dict name -> (index, sign) for every group the actor reads and for "actions":
     the left-right mirror image of x is ``sign * x[:, index]`` (a signed permutation that undoes
     itself; leeps_drake/symmetry.py builds the A1's).

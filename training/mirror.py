@@ -53,7 +53,7 @@ class ObservationMirror:
                        for g in [*groups, "actions"]}
         self._sign = {g: torch.as_tensor(np.asarray(spec[g][1]), dtype=torch.float32)
                       for g in [*groups, "actions"]}
-        self._gain = dict(self._sign)
+        self._gain = {g: self._sign[g] for g in groups}
         self._offset: dict[str, torch.Tensor] = {}
         self._clip: float | None = None
 
@@ -61,7 +61,7 @@ class ObservationMirror:
                           scale: Mapping[str, np.ndarray], clip: float) -> None:
         """The normalizer's affine map per group (groups it lacks pass through raw)."""
         self._clip = float(clip)
-        self._gain, self._offset = {"actions": self._sign["actions"]}, {}
+        self._gain, self._offset = {}, {}
         for g in self.groups:
             p, s = self._index[g], self._sign[g]
             if g not in shift:

@@ -110,6 +110,12 @@ def roa_regularization(z_priv: torch.Tensor, z_hist: torch.Tensor) -> torch.Tens
     return torch.linalg.vector_norm(z_priv - z_hist.detach(), dim=-1).mean()
 
 
+def env_mirror(env, cfg: PPOConfig):
+    """The env's mirror (interface.BatchedEnv.mirror) when the mirror loss is on, else None: an
+    env is asked for it only then, so a config without one still trains."""
+    return getattr(env, "mirror", None) if cfg.mirror_loss_coef > 0 else None
+
+
 def bounds_loss(mean: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
     """mean over the batch of sum_j (how far mean_j lies outside [bounds[0, j], bounds[1, j]])^2."""
     excess = (mean - bounds[1]).clamp(min=0.0) + (bounds[0] - mean).clamp(min=0.0)

@@ -36,7 +36,7 @@ def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
 def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args):
     torch.set_num_threads(1)
     from training.normalizer import ObservationNormalizer
-    from training.ppo import PPO
+    from training.ppo import PPO, env_mirror
     from training.teacher import build_teacher, required_groups
     env = env_factory(*env_args)
     cfg = teacher_cfg
@@ -44,8 +44,7 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                                    cfg.adaptation, cfg.ppo.roa.enabled)
     ppo = PPO(ac, cfg.ppo, estimator=est, adaptation=adapt,
               action_bounds=getattr(env, "action_bounds", None),
-              mirror=(getattr(env, "mirror", None) if cfg.ppo.mirror_loss_coef > 0 else None),
-              obs_sizes=env.obs_sizes)
+              mirror=env_mirror(env, cfg.ppo), obs_sizes=env.obs_sizes)
     groups = required_groups(ac, est, adapt)
     sizes = {g: env.obs_sizes[g] for g in groups}
     normalizer = ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)

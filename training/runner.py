@@ -27,7 +27,7 @@ from training.checkpoint import (dataclass_from_dict, load_checkpoint, rng_state
 from training.interface import BatchedEnv
 from training.logger import ProgressLogger
 from training.normalizer import ObservationNormalizer
-from training.ppo import PPO
+from training.ppo import PPO, env_mirror
 from training.storage import RolloutStorage, bootstrap_time_outs
 from training.teacher import build_teacher, required_groups
 from training.threads import UpdateThreads
@@ -59,8 +59,7 @@ class OnPolicyRunner:
         self.ppo = PPO(self.actor_critic, cfg.ppo, estimator=self.estimator,
                        adaptation=self.adaptation,
                        action_bounds=getattr(env, "action_bounds", None),
-                       mirror=(getattr(env, "mirror", None) if cfg.ppo.mirror_loss_coef > 0
-                               else None), obs_sizes=env.obs_sizes)
+                       mirror=env_mirror(env, cfg.ppo), obs_sizes=env.obs_sizes)
         self.groups = required_groups(self.actor_critic, self.estimator, self.adaptation)
         sizes = {g: env.obs_sizes[g] for g in self.groups}
         self.normalizer = (ObservationNormalizer(sizes, clip=cfg.runner.normalizer_clip)
