@@ -23,7 +23,9 @@ def test_depth_sees_a_barrier_ahead():
     obs = env.reset()
     assert env.obs_sizes["depth"] == 58 * 87
     d = _metres(obs["depth"][0], env.cfg)
-    wall = env.tiles[0].box_centers[1, 0] - 0.5 * env.tiles[0].box_sizes[1, 0]
+    tile = env.tiles[0]
+    k = np.argmax(tile.box_centers[:, 2] + 0.5 * tile.box_sizes[:, 2])  # the wall: the top box
+    wall = tile.box_centers[k, 0] - 0.5 * tile.box_sizes[k, 0]
     camera_x = env.q_full[0, 4] + 0.27
     # The 0.8 m wall fills the image centre at its distance from the camera (+-5 cm).
     assert abs(d[29, 43] - (wall - camera_x)) < 0.05

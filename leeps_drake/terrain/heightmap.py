@@ -21,6 +21,10 @@ FLOOR_Z = -1.0  # [m] the pit floor under every tile; walkable tops sit near z =
 # segfaults SceneGraph's collision engine in Drake 1.51.1 (registration or context copy).
 FLOOR_SIZE = 200.0  # [m]
 TOUCH_EPS = 0.01  # [m] an interval starting this close above the ground rests on it
+# [m] A vertical line this close outside a polytope's side face still meets it: a cell centre
+# that lies on a face (grid and boxes share 5 cm multiples) belongs to both boxes that meet there,
+# not to whichever the rounding of their offsets picks (fused and unfused boxes then disagreed).
+FACE_EPS = 1e-9
 NO_CEILING = np.inf
 
 
@@ -71,7 +75,7 @@ def vertical_intervals(normals: np.ndarray, offsets: np.ndarray, x: np.ndarray,
     for (nx_, ny_, nz_), d in zip(normals, offsets):
         rhs = d - nx_ * x - ny_ * y  # constraint: nz * z <= rhs
         if abs(nz_) < 1e-12:
-            miss = rhs < 0.0
+            miss = rhs < -FACE_EPS
             lo = np.where(miss, np.inf, lo)
             hi = np.where(miss, -np.inf, hi)
         elif nz_ > 0:

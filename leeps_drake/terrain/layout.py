@@ -16,6 +16,33 @@ from leeps_drake.terrain.heightmap import FLOOR_Z, GridSpec
 from leeps_drake.terrain.tile import TILE_GRID, Tile
 
 IDENTITY = np.eye(3)
+# [m] How far a lower box reaches under the higher box at a riser or wall. A lower box that ends
+# at the foot of a higher one leaves a seam there: a foot that sinks into the lower box deeper
+# than its distance to the higher one's face is pushed sideways by both boxes and never up, and
+# stays. The teacher's stairs episodes ended so, a foot 3 cm down in the seam at the bottom of a
+# riser (at iteration 33397, 2 of the 9 failures in 32 episodes at d = 0.5); in Drake a 2 cm,
+# 1 kg foot sphere 3 cm down in such a seam stays there against a 60 N lift, and rises out at
+# 15 N where the lower box goes on under the riser (tests/terrain/test_terrain_seams.py). The
+# lower box's own end then lies buried in the higher box.
+UNDERLAP = 0.04
+# [m] Longest box along x, and how much neighbouring pieces of a longer one overlap. The env's
+# terrain boxes are Convex hulls (env_instance), and Drake's point contact of a sphere with a
+# Convex measures a penetration deeper than the sphere's radius along the line from the hull's
+# centre, not to the nearest face: a foot 3 cm into a 3 m ground box 10 cm from its end got depth
+# 0.124 m along (-0.95, 0, 0.32) instead of 0.05 m straight up. Feet at dt 0.02 sink that far on
+# hard landings. Dropped at 1-2 m/s onto the first 1.5 m of an 8 m ground box, 19 of 80 foot
+# spheres fell through it (a Box: 0 of 80); cut into 0.5 m pieces that abut, 3 of 80 sank more
+# than 3 cm (9 of 80 for Boxes: the seams trap); cut into 0.5 m pieces that overlap by 0.1 m,
+# 0 of 80 for both (benchmarks/hull_contact.py). Pieces overlap, so a foot crosses no seam.
+# (Layout.max_piece and piece_overlap.) The teacher at iteration 34120, unchanged, did better on
+# the cut tiles (16 episodes each, d = 0.11 and 0.22): stepping stones 0.12, 0.25 -> 0.50, 0.31,
+# gap 0.56, 0.19 -> 0.88, 0.56, barrier 0.56, 0.19 -> 0.75, 0.12.
+MAX_PIECE = 0.5
+PIECE_OVERLAP = 0.1
+# Bottom of a box that a lower one reaches under: a millimetre above the floor (within
+# heightmap.TOUCH_EPS, so no map changes), so that merge_coplanar does not drop the lower box's
+# piece under it as lying inside it before fusing that piece with the rest of the lower box.
+RAISED_BOTTOM = FLOOR_Z + 0.001
 
 
 @dataclass(frozen=True)
@@ -29,6 +56,8 @@ class Layout:
     target_past_exit: float = 1.5  # [m] target distance past the last obstacle's exit edge
     width: float = 2.4  # [m] course width, y in [-width/2, width/2]; beyond it lies the pit
     grid_margin: float = 0.5  # [m] grid beyond the landing's end when a course outgrows TILE_GRID
+    max_piece: float = MAX_PIECE  # [m] longest box along x; inf: no cuts
+    piece_overlap: float = PIECE_OVERLAP  # [m] overlap of neighbouring pieces of a cut box
 
 
 LAYOUT = Layout()
@@ -129,6 +158,26 @@ def merge_coplanar(boxes: list, tol: float = 1e-9) -> list:
     return [(0.5 * (b[:3] + b[3:]), b[3:] - b[:3], IDENTITY) for b in lohi] + rotated
 
 
+def shingle(boxes: list, max_piece: float = MAX_PIECE, overlap: float = PIECE_OVERLAP) -> list:
+    """Cuts every axis-aligned box longer than ``max_piece`` along x into equal pieces at most
+    that long that overlap their neighbours by ``overlap`` (the union, and so every map, is
+    unchanged); rotated boxes are kept as they are."""
+    if not max_piece > overlap >= 0.0:
+        raise ValueError(f"shingle needs max_piece > overlap >= 0, got {max_piece}, {overlap}")
+    out = []
+    for c, s, R in boxes:
+        if not np.array_equal(R, IDENTITY) or s[0] <= max_piece + 1e-9:
+            out.append((c, s, R))
+            continue
+        x0, x1 = c[0] - 0.5 * s[0], c[0] + 0.5 * s[0]
+        n = int(np.ceil((s[0] - overlap) / (max_piece - overlap) - 1e-9))
+        step = (s[0] - overlap) / n  # piece k covers [x0 + k step, x0 + k step + step + overlap]
+        for k in range(n):
+            a, b = x0 + k * step, min(x1, x0 + (k + 1) * step + overlap)
+            out.append((np.array([0.5 * (a + b), c[1], c[2]]), np.array([b - a, s[1], s[2]]), R))
+    return out
+
+
 def split_t_junctions(lohi: list, tol: float = 1e-9) -> list:
     """Splits boxes ([lo(3), hi(3)] rows) at a T-junction so that the pieces can fuse.
 
@@ -207,7 +256,8 @@ def assemble_tile(kind: str, difficulty: float, obstacles: list[Obstacle],
     x_max = g.x0 + (g.nx - 1) * g.resolution
     grid = g if end <= x_max else GridSpec.covering(
         g.x0, end + layout.grid_margin, g.y0, g.y0 + (g.ny - 1) * g.resolution, g.resolution)
-    centers, sizes, rotations = stack(merge_coplanar(boxes))
+    centers, sizes, rotations = stack(shingle(merge_coplanar(boxes), layout.max_piece,
+                                              layout.piece_overlap))
     return Tile(kind=kind, difficulty=float(difficulty), box_centers=centers, box_sizes=sizes,
                 box_rotations=rotations, start_xyz_yaw=np.zeros(4), target=target,
                 critical_name=critical_name, critical_dimension=float(critical_dimension),

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leeps_drake.terrain.layout import Obstacle, column, obstacle, slab
+from leeps_drake.terrain.layout import (RAISED_BOTTOM, UNDERLAP, Obstacle, column, obstacle,
+                                       slab)
 from leeps_drake.terrain.heightmap import FLOOR_Z
 from leeps_drake.terrain.ranges import PIT_DEPTH, RANGES, STONE_SPACING
 
@@ -40,11 +41,12 @@ class LogShape:
 
 def pit_floor(length: float, width: float, difficulty: float) -> list:
     """The pit's bottom across the course over x in [0, length], PIT_DEPTH.at(d) below the
-    ground; none where that reaches the floor."""
+    ground, reaching layout.UNDERLAP under the ground on either side (no seam at the foot of the
+    pit's walls); none where that reaches the floor."""
     depth = PIT_DEPTH.at(difficulty)
     if -depth <= FLOOR_Z + 1e-3:  # no box thinner than a millimetre
         return []
-    return [column(0.0, length, -0.5 * width, 0.5 * width, top=-depth)]
+    return [column(-UNDERLAP, length + UNDERLAP, -0.5 * width, 0.5 * width, top=-depth)]
 
 
 def stepping_stones_obstacle(difficulty: float, rng: np.random.Generator, width: float,
@@ -82,11 +84,14 @@ def tunnel_obstacle(difficulty: float, rng: np.random.Generator, width: float,
 
 def barrier_obstacle(difficulty: float, rng: np.random.Generator, width: float,
                      shape: BarrierShape = BarrierShape()) -> Obstacle:
-    """A wall across the course to climb or jump over."""
+    """A wall across the course to climb or jump over; the ground on either side reaches
+    layout.UNDERLAP under it (no seam at its foot)."""
     r = RANGES["barrier"]
     h = r.at(difficulty)
     depth = rng.uniform(*shape.depth)
-    return obstacle([slab(0.0, depth, width, top=h)], depth, r.name, h)
+    boxes = [slab(0.0, UNDERLAP, width), slab(depth - UNDERLAP, depth, width),
+             column(0.0, depth, -0.5 * width, 0.5 * width, h, bottom=RAISED_BOTTOM)]
+    return obstacle(boxes, depth, r.name, h)
 
 
 def gap_obstacle(difficulty: float, rng: np.random.Generator, width: float) -> Obstacle:

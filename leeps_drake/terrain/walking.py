@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leeps_drake.terrain.layout import Obstacle, column, obstacle, rot_rpy, rot_y, slab
+from leeps_drake.terrain.layout import (RAISED_BOTTOM, UNDERLAP, Obstacle, column, obstacle,
+                                       rot_rpy, rot_y, slab)
 from leeps_drake.terrain.ranges import RANGES
 
 
@@ -94,14 +95,19 @@ def slope_obstacle(difficulty: float, rng: np.random.Generator, width: float,
 
 def stairs_obstacle(difficulty: float, rng: np.random.Generator, width: float,
                     shape: StairsShape = StairsShape()) -> Obstacle:
-    """``num_steps`` steps up at the step height, a top landing, the same steps down."""
+    """``num_steps`` steps up at the step height, a top landing, the same steps down.
+
+    At every riser the lower box reaches layout.UNDERLAP under the higher one (the ground too,
+    under the first and last steps): no riser has a seam at its foot."""
     r = RANGES["stairs"]
     s = r.at(difficulty)
-    n, t = shape.num_steps, shape.tread
+    n, t, u = shape.num_steps, shape.tread, UNDERLAP
     top_x1 = n * t + shape.top
-    boxes = [slab(k * t, (k + 1) * t, width, top=(k + 1) * s) for k in range(n - 1)]
+    boxes = [slab(0.0, u, width)]  # the start ground, on under the first riser
+    boxes += [column(k * t, (k + 1) * t + u, -0.5 * width, 0.5 * width, (k + 1) * s,
+                     bottom=RAISED_BOTTOM) for k in range(n - 1)]
     boxes.append(slab((n - 1) * t, top_x1, width, top=n * s))
-    boxes += [slab(top_x1 + k * t, top_x1 + (k + 1) * t, width, top=(n - 1 - k) * s)
+    boxes += [slab(top_x1 + k * t - u, top_x1 + (k + 1) * t, width, top=(n - 1 - k) * s)
               for k in range(n)]
     return obstacle(boxes, top_x1 + n * t, r.name, s)
 

@@ -206,11 +206,12 @@ def test_generated_barrier_and_tunnel_tiles(difficulty):
     np.testing.assert_allclose(terrain[ahead], BASE_Z - barrier.critical_dimension, atol=0.01)
     tunnel = make_tile("tunnel", difficulty, np.random.default_rng(1))
     bottoms = tunnel.box_centers[:, 2] - 0.5 * tunnel.box_sizes[:, 2]
-    bar = np.argmax(bottoms)  # the floating roof; its underside is the clearance above z = 0
+    roof = bottoms > 0.0  # the floating roof (in pieces); its underside is the clearance
+    x0 = np.min(tunnel.box_centers[roof, 0] - 0.5 * tunnel.box_sizes[roof, 0])
+    x1 = np.max(tunnel.box_centers[roof, 0] + 0.5 * tunnel.box_sizes[roof, 0])
     base_z = 0.5 * tunnel.critical_dimension
-    _, apex = _read(_tile_diagram(tunnel, cfg, False),
-                    (tunnel.box_centers[bar, 0] - 0.3, 0.0, base_z))
-    under = (apex_pts[:, 0] - 0.3) < 0.5 * tunnel.box_sizes[bar, 0] - 0.05
+    _, apex = _read(_tile_diagram(tunnel, cfg, False), (0.5 * (x0 + x1) - 0.3, 0.0, base_z))
+    under = (apex_pts[:, 0] - 0.3) < 0.5 * (x1 - x0) - 0.05
     np.testing.assert_allclose(apex[under], tunnel.critical_dimension - base_z, atol=0.01)
 
 

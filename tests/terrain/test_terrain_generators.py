@@ -225,7 +225,9 @@ def test_difficulty_outside_unit_interval_raises(d):
 
 @pytest.mark.parametrize("kind", list(GENERATORS))
 def test_box_counts_stay_small(kind):
+    # Long boxes are cut into 0.5 m pieces (layout.MAX_PIECE): a tile's 7-8 m of ground alone
+    # makes ~20.
     counts = [tile_of(kind, d, seed).num_boxes for d in LEVELS for seed in range(3)]
     assert max(counts) <= 150
-    if kind not in ("rough", "rock_jumbles", "stepping_stones", "course"):
-        assert max(counts) <= 10
+    if kind not in ("rough", "rock_jumbles", "stepping_stones", "course", "log_bridge"):
+        assert max(counts) <= 30

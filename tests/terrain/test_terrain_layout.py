@@ -5,8 +5,10 @@ import pytest
 from leeps_drake.terrain.heightmap import (GridSpec, box_corners, box_planes,
                                            rasterize_boxes, rasterize_polytopes)
 from leeps_drake.terrain.generators import GENERATORS, make_tile
+import dataclasses
+
 from leeps_drake.terrain.layout import (LAYOUT, assemble_tile, column, merge_coplanar, obstacle,
-                                        rot_rpy, rot_y, slab, stack, top_height)
+                                        rot_rpy, rot_y, shingle, slab, stack, top_height)
 from leeps_drake.terrain.tile import TILE_GRID
 
 
@@ -37,14 +39,19 @@ def test_box_corners_footprint_gives_the_same_maps_as_solving_for_vertices():
     np.testing.assert_array_equal(fast[1], slow[1])
 
 
+UNCUT = dataclasses.replace(LAYOUT, max_piece=np.inf)
+
+
 def test_assemble_puts_platforms_around_the_obstacles():
     bump = obstacle([slab(0.0, 0.5, LAYOUT.width, top=0.1)], 0.5, "bump height [m]", 0.1)
-    tile = assemble_tile("bump", 0.3, [bump], "bump height [m]", 0.1)
+    tile = assemble_tile("bump", 0.3, [bump], "bump height [m]", 0.1, UNCUT)
     assert tile.num_boxes == 3 and tile.grid is TILE_GRID
     x_exit = LAYOUT.run_up + 0.5
     assert tile.target[0] == pytest.approx(x_exit + LAYOUT.target_past_exit)
     np.testing.assert_allclose(tile.box_centers[1], [LAYOUT.run_up + 0.25, 0.0, -0.45])
-    long = assemble_tile("bumps", 0.3, [bump] * 12, "bump height [m]", 0.1)
+    # Cut into pieces of at most 0.5 m: the 2.5 m platforms into 6 each, the bump kept.
+    assert assemble_tile("bump", 0.3, [bump], "bump height [m]", 0.1).num_boxes == 13
+    long = assemble_tile("bumps", 0.3, [bump] * 12, "bump height [m]", 0.1, UNCUT)
     assert long.num_boxes == 2 + 12 + 11  # platforms, bumps, spacers
     assert long.grid.nx > TILE_GRID.nx and long.grid.ny == TILE_GRID.ny
     assert long.grid.xs[-1] >= long.box_centers[-1, 0] + 0.5 * long.box_sizes[-1, 0]
@@ -60,27 +67,54 @@ def test_coplanar_slabs_fuse_and_buried_boxes_go():
     assert len(merged) == 3
     np.testing.assert_allclose(merged[0][1], [8.0, 2.4, 1.0])
     assert any(np.allclose(s, [0.6, 0.3, 1.1]) for _, s, _ in merged)
-    assert make_tile("flat", 0.5, np.random.default_rng(0)).num_boxes == 1
+
+
+def test_shingle_cuts_long_boxes_into_overlapping_pieces():
+    """Long Convex hulls make Drake's contact wrong near their ends (layout.MAX_PIECE)."""
+    ramp = (np.array([3.0, 0.0, 0.2]), np.array([2.0, 1.0, 0.2]), rot_y(-0.3))
+    pieces = shingle([slab(-1.0, 7.0, 2.4), column(2.0, 2.3, 0.0, 0.3, 0.1), ramp])
+    assert pieces[-1] is ramp or np.array_equal(pieces[-1][2], ramp[2])  # rotated: kept
+    assert any(np.allclose(s, [0.3, 0.3, 1.1]) for _, s, _ in pieces)  # short: kept
+    ground = sorted((c[0] - s[0] / 2, c[0] + s[0] / 2) for c, s, R in pieces
+                    if np.isclose(s[1], 2.4))
+    assert len(ground) == 20 and ground[0][0] == pytest.approx(-1.0)
+    assert ground[-1][1] == pytest.approx(7.0)
+    assert max(b - a for a, b in ground) <= 0.5 + 1e-9
+    for (a0, b0), (a1, b1) in zip(ground, ground[1:]):  # every neighbour overlaps by 0.1 m
+        assert b0 - a1 == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="max_piece > overlap"):
+        shingle([slab(0.0, 1.0, 1.0)], 0.1, 0.1)
+    # A flat tile: one merged box, then its pieces.
+    assert make_tile("flat", 0.5, np.random.default_rng(0)).num_boxes == 20
 
 
 @pytest.mark.parametrize("kind", sorted(GENERATORS))
 def test_merging_keeps_every_tile_map(kind):
     from leeps_drake.terrain import layout
     tile = make_tile(kind, 0.7, np.random.default_rng(3))
-    keep = layout.merge_coplanar
+    keep = layout.merge_coplanar, layout.shingle
     try:
+        layout.shingle = lambda b, *args: b
+        merged = make_tile(kind, 0.7, np.random.default_rng(3))
         layout.merge_coplanar = lambda b: b
         raw = make_tile(kind, 0.7, np.random.default_rng(3))
     finally:
-        layout.merge_coplanar = keep
-    # Only a T-junction (the log meeting the platforms) adds boxes: its cuts.
-    assert tile.num_boxes <= raw.num_boxes + (2 if kind in ("log_bridge", "course") else 0)
+        layout.merge_coplanar, layout.shingle = keep
+    # Only a T-junction (the log meeting the platforms) adds boxes to the merge: its cuts.
+    assert merged.num_boxes <= raw.num_boxes + (2 if kind in ("log_bridge", "course") else 0)
+    np.testing.assert_allclose(merged.height, raw.height, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tile.height, raw.height, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tile.ceiling, raw.ceiling, rtol=0, atol=1e-12)
 
 
 def test_a_log_flush_with_the_platforms_becomes_one_box_with_its_strips():
-    tile = make_tile("log_bridge", 0.5, np.random.default_rng(0))
+    from leeps_drake.terrain import layout
+    keep = layout.shingle
+    try:  # the merge, before the cut into pieces
+        layout.shingle = lambda b, *args: b
+        tile = make_tile("log_bridge", 0.5, np.random.default_rng(0))
+    finally:
+        layout.shingle = keep
     lo, hi = tile.box_centers - tile.box_sizes / 2, tile.box_centers + tile.box_sizes / 2
     # One box runs under the centre line from the start platform over the log to the landing:
     # a foot walking onto or off the log crosses no face.
