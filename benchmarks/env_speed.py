@@ -43,6 +43,7 @@ from leeps_drake.robot import add_a1, standing_positions
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.drake_geometry import add_tile_geometry
 from leeps_drake.terrain.generators import make_tile
+from leeps_drake.terrain.layout import merge_coplanar, stack
 from leeps_drake.vec_env import ProcessVecEnv
 
 
@@ -55,9 +56,15 @@ class BarePlant:
     """The A1 and the tile in a bare MultibodyPlant diagram, stepped one control period at a
     time with fresh random joint targets."""
 
-    def __init__(self, config: EnvConfig, kind: str, seed: int = 0, amplitude: float = 1.0):
+    def __init__(self, config: EnvConfig, kind: str, seed: int = 0, amplitude: float = 1.0,
+                 uncut: bool = False):
         sc = config.scene
         tile = make_tile(kind, 0.0, np.random.default_rng(seed))
+        if uncut:  # the tile's overlapping pieces fused back (layout.MAX_PIECE)
+            c, s, R = stack(merge_coplanar(list(zip(tile.box_centers, tile.box_sizes,
+                                                    tile.box_rotations))))
+            tile = dataclasses.replace(tile, box_centers=c, box_sizes=s, box_rotations=R)
+        self.num_boxes = tile.num_boxes
         builder = DiagramBuilder()
         plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
             time_step=sc.physics.time_step,
@@ -224,7 +231,8 @@ def main():
           f"envs per Drake world")
 
     bare = BarePlant(base, args.kind, amplitude=amp)
-    runs = {("bare", 1, 1): bare.step}
+    uncut = BarePlant(base, args.kind, amplitude=amp, uncut=True)
+    runs = {("bare", 1, 1): bare.step, ("uncut", 1, 1): uncut.step}
     to_close = []
     for n in args.envs:
         # n bare plants stepped in turn: what Drake alone costs with n worlds in one process.
@@ -262,11 +270,13 @@ def main():
     bare_rate = med[("bare", 1, 1)]
     busy_one, busy_scaling = busy_loop_scaling(ctx, args.busy_seconds)
 
-    print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s")
+    print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s (its tile in "
+          f"{bare.num_boxes} boxes; fused back into {uncut.num_boxes}: "
+          f"{med[('uncut', 1, 1)]:.0f} steps/s, {med[('uncut', 1, 1)] / bare_rate:.2f}x)")
     print(f"{'envs':>5} {'procs':>5} {'':>8} {'env-steps/s':>12} {'per proc':>9} "
           f"{'x bare':>7} {'paired':>7} {'x bare*n':>9} {'x 1 proc':>8}  goal")
     for (name, n, procs), rate in med.items():
-        if name == "bare" or name == "bareN":
+        if name in ("bare", "bareN", "uncut"):
             continue
         goal = ">= 0.85 (per core)" if procs == 1 else (
             f">= 1.8 (busy-loop ceiling here {busy_scaling:.2f})")

@@ -11,6 +11,7 @@ course); 8 s episodes; the task reward (eq. 3) acts after 6 s. A curriculum over
 level) promotes an env whose episode traversed > 60% of the course and demotes one that failed.
 """
 
+import functools
 import time
 
 import numpy as np
@@ -42,6 +43,15 @@ POOL_GROWTH = 16  # terrain pools grow in steps of this many boxes
 END_REASONS = ("time_out", "broken", "body_contact", "tilt", "low_base", "off_course")
 
 
+@functools.lru_cache(maxsize=None)
+def pool_size_for(kind: str) -> int:
+    """Terrain boxes to pool for an env of this kind: the most of six tiles (d = 0, 0.5, 1, two
+    seeds each) rounded up to POOL_GROWTH. A tile that needs more grows its pool (_grow_pool)."""
+    most = max(make_tile(kind, d, np.random.default_rng(seed)).num_boxes
+               for d in (0.0, 0.5, 1.0) for seed in (0, 1))
+    return -(-most // POOL_GROWTH) * POOL_GROWTH
+
+
 class LeepsEnv:
     """N envs in this process. Implements training/interface.py's BatchedEnv."""
 
@@ -61,16 +71,20 @@ class LeepsEnv:
         self._spans = [slice(int(p[0]), int(p[-1]) + 1) for p in parts]
         self._world = np.concatenate([np.full(len(p), w) for w, p in enumerate(parts)])
         self._robot = np.concatenate([np.arange(len(p)) for p in parts])
-        self.worlds = [EnvWorld(config.scene, [config.terrain_pool_size] * len(p), depth)
-                       for p in parts]
-        self.instances: list[EnvRobot] = [self.worlds[w].robot(k)
-                                          for w, k in zip(self._world, self._robot)]
         self.curriculum = TerrainCurriculum(
             config.curriculum.kinds, config.curriculum.num_levels,
             config.curriculum.max_init_level,
             np.random.default_rng([config.seed, int(self.env_ids[0]), 1]), num_envs=n,
             thresholds=CurriculumThresholds(promote_failed=config.curriculum.promote_failed),
             weights=config.curriculum.weights())
+        # Each pool sized up front for its env's kind: a pool that grows rebuilds the world, and
+        # the rebuilt worlds' memory stayed with the process (16 flat envs: +26.8 MB per env
+        # grown from 16 boxes to 32, +8.1 MB built with 32).
+        pools = [max(config.terrain_pool_size, pool_size_for(self.curriculum.kind_of(i)))
+                 for i in range(n)]
+        self.worlds = [EnvWorld(config.scene, [pools[i] for i in p], depth) for p in parts]
+        self.instances: list[EnvRobot] = [self.worlds[w].robot(k)
+                                          for w, k in zip(self._world, self._robot)]
         self._scan_pts, self._apex_pts = scan_points(config.scan)
         self._scan_apex_pts = np.concatenate([self._scan_pts, self._apex_pts])
         H = config.history_length

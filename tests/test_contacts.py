@@ -156,17 +156,22 @@ def proprio_rollout(config: EnvConfig, steps: int, amplitude: float, seed: int):
     return np.array(frames), env
 
 
-def test_terrain_pools_grow_to_fit_and_do_not_change_the_rollout():
+def test_terrain_pools_grow_to_fit_and_do_not_change_the_rollout(monkeypatch):
     def run(pool):
         return proprio_rollout(EnvConfig(num_envs=3, seed=3, terrain_pool_size=pool, curriculum=(
             CurriculumConfig(kinds=["rough", "stairs", "flat"], max_init_level=9))), 30, 1.0, 0)
 
-    small, env = run(1)
+    sized, env = run(1)  # pools sized up front for each env's kind
+    assert [i.pool_size for i in env.instances] == [80, 32, 32]
+    import leeps_drake.env as env_module
+    monkeypatch.setattr(env_module, "pool_size_for", lambda kind: 1)
+    small, env = run(1)  # pools of one box, grown at the first reset
     assert all(i.pool_size >= t.num_boxes and i.pool_size % 16 == 0
-               for i, t in zip(env.instances[:2], env.tiles[:2]))
+               for i, t in zip(env.instances, env.tiles))
     assert env.instances[2].pool_size == 32  # flat needs 20 boxes: its ground in 0.5 m pieces
-    big, _ = run(64)
+    big, _ = run(96)
     np.testing.assert_array_equal(small, big)
+    np.testing.assert_array_equal(sized, big)
 
 
 def test_robots_sharing_a_world_move_as_in_worlds_of_their_own():
