@@ -25,7 +25,7 @@ IDENTITY = np.eye(3)
 # 15 N where the lower box goes on under the riser (tests/terrain/test_terrain_seams.py). The
 # lower box's own end then lies buried in the higher box.
 UNDERLAP = 0.04
-# [m] Longest box along x, and how much neighbouring pieces of a longer one overlap. The env's
+# [m] Longest box along its own x, and how much neighbouring pieces of a longer one overlap. The env's
 # terrain boxes are Convex hulls (env_instance), and Drake's point contact of a sphere with a
 # Convex measures a penetration deeper than the sphere's radius along the line from the hull's
 # centre, not to the nearest face: a foot 3 cm into a 3 m ground box 10 cm from its end got depth
@@ -56,7 +56,7 @@ class Layout:
     target_past_exit: float = 1.5  # [m] target distance past the last obstacle's exit edge
     width: float = 2.4  # [m] course width, y in [-width/2, width/2]; beyond it lies the pit
     grid_margin: float = 0.5  # [m] grid beyond the landing's end when a course outgrows TILE_GRID
-    max_piece: float = MAX_PIECE  # [m] longest box along x; inf: no cuts
+    max_piece: float = MAX_PIECE  # [m] longest box along its own x; inf: no cuts
     piece_overlap: float = PIECE_OVERLAP  # [m] overlap of neighbouring pieces of a cut box
 
 
@@ -159,22 +159,23 @@ def merge_coplanar(boxes: list, tol: float = 1e-9) -> list:
 
 
 def shingle(boxes: list, max_piece: float = MAX_PIECE, overlap: float = PIECE_OVERLAP) -> list:
-    """Cuts every axis-aligned box longer than ``max_piece`` along x into equal pieces at most
-    that long that overlap their neighbours by ``overlap`` (the union, and so every map, is
-    unchanged); rotated boxes are kept as they are."""
+    """Cuts every box longer than ``max_piece`` along its own x axis (a rotated one, such as a
+    ramp, along its tilted x) into equal pieces at most that long that overlap their neighbours
+    by ``overlap``; the union, and so every map, is unchanged."""
     if not max_piece > overlap >= 0.0:
         raise ValueError(f"shingle needs max_piece > overlap >= 0, got {max_piece}, {overlap}")
     out = []
     for c, s, R in boxes:
-        if not np.array_equal(R, IDENTITY) or s[0] <= max_piece + 1e-9:
+        if s[0] <= max_piece + 1e-9:
             out.append((c, s, R))
             continue
-        x0, x1 = c[0] - 0.5 * s[0], c[0] + 0.5 * s[0]
         n = int(np.ceil((s[0] - overlap) / (max_piece - overlap) - 1e-9))
-        step = (s[0] - overlap) / n  # piece k covers [x0 + k step, x0 + k step + step + overlap]
+        step = (s[0] - overlap) / n  # piece k covers [k step, (k + 1) step + overlap] of [0, s_x]
+        axis = np.asarray(R)[:, 0]
         for k in range(n):
-            a, b = x0 + k * step, min(x1, x0 + (k + 1) * step + overlap)
-            out.append((np.array([0.5 * (a + b), c[1], c[2]]), np.array([b - a, s[1], s[2]]), R))
+            a, b = k * step, min(s[0], (k + 1) * step + overlap)
+            out.append((c + (0.5 * (a + b) - 0.5 * s[0]) * axis,
+                        np.array([b - a, s[1], s[2]]), R))
     return out
 
 

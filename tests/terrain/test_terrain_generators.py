@@ -230,4 +230,4 @@ def test_box_counts_stay_small(kind):
     counts = [tile_of(kind, d, seed).num_boxes for d in LEVELS for seed in range(3)]
     assert max(counts) <= 150
     if kind not in ("rough", "rock_jumbles", "stepping_stones", "course", "log_bridge"):
-        assert max(counts) <= 30
+        assert max(counts) <= 32

@@ -73,8 +73,15 @@ def test_shingle_cuts_long_boxes_into_overlapping_pieces():
     """Long Convex hulls make Drake's contact wrong near their ends (layout.MAX_PIECE)."""
     ramp = (np.array([3.0, 0.0, 0.2]), np.array([2.0, 1.0, 0.2]), rot_y(-0.3))
     pieces = shingle([slab(-1.0, 7.0, 2.4), column(2.0, 2.3, 0.0, 0.3, 0.1), ramp])
-    assert pieces[-1] is ramp or np.array_equal(pieces[-1][2], ramp[2])  # rotated: kept
     assert any(np.allclose(s, [0.3, 0.3, 1.1]) for _, s, _ in pieces)  # short: kept
+    # The ramp: cut along its own tilted x, the pieces' corners all on the ramp's faces.
+    tilted = [p for p in pieces if np.array_equal(p[2], ramp[2])]
+    assert len(tilted) == 5 and all(s[0] <= 0.5 + 1e-9 for _, s, _ in tilted)
+    normals, offsets = box_planes(*ramp)
+    for c, s, R in tilted:
+        assert np.all(box_corners(c, s, R) @ normals.T - offsets <= 1e-9)  # inside the ramp
+    ends = sorted(float((c - ramp[0]) @ ramp[2][:, 0]) for c, _, _ in tilted)
+    assert ends[0] - 0.5 * tilted[0][1][0] == pytest.approx(-1.0)
     ground = sorted((c[0] - s[0] / 2, c[0] + s[0] / 2) for c, s, R in pieces
                     if np.isclose(s[1], 2.4))
     assert len(ground) == 20 and ground[0][0] == pytest.approx(-1.0)
