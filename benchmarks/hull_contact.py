@@ -10,7 +10,10 @@ nearest face, so near the end of a long hull a deep foot is pushed sideways or t
 moving 1 m/s forward, once at 1 m/s down under a 30 N press and once at 2 m/s under 60 N, and the
 count is of landings that end more than 3 cm under the top after 0.4 s. Layouts: one 8 m box;
 0.5 m or 1 m pieces that abut (seams); pieces that overlap by 0.1 m (layout.shingle, what the
-tiles use).
+tiles use). Then the price of the pieces: feet landing straight down (2 m/s, 60 N; 2.5 m/s,
+150 N) at 41 points over x in [2.0, 2.8] m, which holds two joints of the 0.5 m pieces; a foot
+inside one piece near the end of the other is pushed sideways by that one (the same measured
+penetration), so the count is of landings that end more than 1 cm from where they came down.
 """
 from __future__ import annotations
 
@@ -68,6 +71,21 @@ def main(argv=None):
         print(f"{name:30s} {len(boxes):5d} {np.sum(row['box'] < -0.03):6d}/{total} "
               f"{np.sum(row['hull'] < -0.03):9d}/{total} {np.sum(row['hull'] < -0.5):12d}/{total}",
               flush=True)
+    joint_kicks()
+
+
+def joint_kicks() -> None:
+    xs = np.linspace(2.0, 2.8, 41)
+    print(f"\nstraight-down landings at {len(xs)} points over x in [2.0, 2.8] m "
+          f"(two joints of the 0.5 m pieces), Convex hulls:")
+    print(f"{'layout':30s} {'landing':>16s} {'moved > 1 cm':>13s} {'most [cm]':>10s}")
+    for name in ("one 8 m box", "0.5 m pieces, 0.1 m overlap"):
+        boxes = LAYOUTS[name]()
+        for vz, press in ((-2.0, 60.0), (-2.5, 150.0)):
+            dx = np.abs([foot_after(boxes, [x, 0.3, 0.021], [(0.3, [0.0, 0.0, -press])], "hull",
+                                    velocity=[0.0, 0.0, vz])[0] - x for x in xs])
+            print(f"{name:30s} {vz:5.1f} m/s {press:4.0f} N {np.sum(dx > 0.01):8d}/{len(xs)} "
+                  f"{100 * dx.max():10.1f}", flush=True)
 
 
 if __name__ == "__main__":

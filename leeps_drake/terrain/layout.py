@@ -36,7 +36,9 @@ UNDERLAP = 0.04
 # 0 of 80 for both (benchmarks/hull_contact.py). Pieces overlap, so a foot crosses no seam.
 # (Layout.max_piece and piece_overlap.) The teacher at iteration 34120, unchanged, did better on
 # the cut tiles (16 episodes each, d = 0.11 and 0.22): stepping stones 0.12, 0.25 -> 0.50, 0.31,
-# gap 0.56, 0.19 -> 0.88, 0.56, barrier 0.56, 0.19 -> 0.75, 0.12.
+# gap 0.56, 0.19 -> 0.88, 0.56, barrier 0.56, 0.19 -> 0.75, 0.12. The price: a foot inside one
+# piece near the other's end at a joint is pushed sideways by that one (up to 8 cm; flat training
+# success 0.99 -> 0.92-0.95). Exact contact needs Boxes (README's physics notes).
 MAX_PIECE = 0.5
 PIECE_OVERLAP = 0.1
 # Bottom of a box that a lower one reaches under: a millimetre above the floor (within
