@@ -130,7 +130,8 @@ def main(argv=None):
     hull = rate("hull", 0, args.steps)
     locked = rate("locked", 0, args.steps)
     print(f"pools of {POOL} anchored Convex hulls:   {hull:7.0f}")
-    print(f"pools of {POOL} Boxes on locked bodies:  {locked:7.0f}  ({locked / hull:.2f}x the hulls)")
+    print(f"pools of {POOL} Boxes on locked bodies:  {locked:7.0f}  "
+          f"({locked / hull:.2f}x the hulls)")
 
 
 if __name__ == "__main__":

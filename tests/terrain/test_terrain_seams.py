@@ -6,9 +6,9 @@ of the barrier wall and of the gap's pit walls, is pushed into it for 0.5 s, the
 (1.5x its weight) for 0.5 s, in a Drake plant with SAP at the training time step. Where two boxes
 merely abut (the lower one ending at the riser) the seam holds it below the tread even against a
 60 N lift; the tiles' boxes must let it out, as the env builds them (Convex hulls) and as
-`simulate` does (Boxes). (Discrete rough keeps such seams between raised blocks of different
-heights: built in layers, the layers' coincident faces wedged a foot instead.) Feet landing near the end of a long Convex hull sink through it; the tiles' pieces
-must hold them.
+`simulate` does (Boxes). Discrete rough keeps such seams between raised blocks of different
+heights (built in layers, the layers' coincident faces wedged a foot instead). Feet landing near
+the end of a long Convex hull sink through it; the tiles' pieces must hold them.
 """
 import numpy as np
 import pytest
