@@ -28,8 +28,8 @@ UNDERLAP = 0.04
 # [m] Longest box along its own x, and how much neighbouring pieces of a longer one overlap.
 # The env's terrain boxes are Convex hulls (env_instance), and Drake's point contact of a
 # sphere with a Convex measures a penetration deeper than the sphere's radius along the line
-# from the hull's centre, not to the nearest face: a foot 3 cm into a 3 m ground box 10 cm from its end got depth
-# 0.124 m along (-0.95, 0, 0.32) instead of 0.05 m straight up. Feet at dt 0.02 sink that far on
+# from the hull's centre, not to the nearest face: a foot 3 cm into a 3 m ground box 10 cm
+# from its end got depth 0.124 m along (-0.95, 0, 0.32) instead of 0.05 m straight up. Feet at dt 0.02 sink that far on
 # hard landings. Dropped at 1-2 m/s onto the first 1.5 m of an 8 m ground box, 19 of 80 foot
 # spheres fell through it (a Box: 0 of 80); cut into 0.5 m pieces that abut, 3 of 80 sank more
 # than 3 cm (9 of 80 for Boxes: the seams trap); cut into 0.5 m pieces that overlap by 0.1 m,
