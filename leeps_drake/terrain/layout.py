@@ -25,15 +25,15 @@ IDENTITY = np.eye(3)
 # 15 N where the lower box goes on under the riser (tests/terrain/test_terrain_seams.py). The
 # lower box's own end then lies buried in the higher box.
 UNDERLAP = 0.04
-# [m] Longest box along its own x, and how much neighbouring pieces of a longer one overlap.
-# The env's terrain boxes are Convex hulls (env_instance), and Drake's point contact of a
-# sphere with a Convex measures a penetration deeper than the sphere's radius along the line
-# from the hull's centre, not to the nearest face: a foot 3 cm into a 3 m ground box 10 cm
-# from its end got depth 0.124 m along (-0.95, 0, 0.32) instead of 0.05 m straight up. Feet at dt 0.02 sink that far on
+# [m] Longest box along its own x, and how much neighbouring pieces of a longer one overlap. The
+# env's terrain boxes are Convex hulls (env_instance), and Drake's point contact of a sphere with
+# a Convex measures a penetration deeper than the sphere's radius along the line from the hull's
+# centre, not to the nearest face: a foot 3 cm into a 3 m ground box 10 cm from its end got depth
+# 0.124 m along (-0.95, 0, 0.32) instead of 0.05 m straight up. Feet at dt 0.02 sink that far on
 # hard landings. Dropped at 1-2 m/s onto the first 1.5 m of an 8 m ground box, 19 of 80 foot
 # spheres fell through it (a Box: 0 of 80); cut into 0.5 m pieces that abut, 3 of 80 sank more
-# than 3 cm (9 of 80 for Boxes: the seams trap); cut into 0.5 m pieces that overlap by 0.1 m,
-# 0 of 80 for both (benchmarks/hull_contact.py). Pieces overlap, so a foot crosses no seam.
+# than 3 cm (9 of 80 for Boxes: the seams trap); cut into 0.5 m pieces that overlap by 0.1 m, 0 of
+# 80 for both (benchmarks/hull_contact.py). Pieces overlap, so a foot crosses no seam.
 # (Layout.max_piece and piece_overlap.) The teacher at iteration 34120, unchanged, did better on
 # the cut tiles (16 episodes each, d = 0.11 and 0.22): stepping stones 0.12, 0.25 -> 0.50, 0.31,
 # gap 0.56, 0.19 -> 0.88, 0.56, barrier 0.56, 0.19 -> 0.75, 0.12. The price: a foot inside one
