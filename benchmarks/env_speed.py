@@ -38,7 +38,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
+from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
 from leeps_drake.robot import add_a1, standing_positions
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.drake_geometry import add_tile_geometry
@@ -293,7 +293,7 @@ def main():
     n_rss = max(args.envs)
     before, per_env = rss_per_env(ctx, dataclasses.replace(base, num_envs=n_rss))
     print(f"RSS: {before:.0f} MB after imports, +{per_env:.1f} MB per env over {n_rss} envs "
-          f"(pool {base.terrain_pool_size} boxes; goal <= 20)")
+          f"(pools of {max(base.terrain_pool_size, pool_size_for(args.kind))} boxes; goal <= 20)")
 
 
 if __name__ == "__main__":

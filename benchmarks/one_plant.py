@@ -46,6 +46,9 @@ class World:
         plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(
             [0.0, 0.0, FLOOR_Z - 0.5]), Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor", props)
         tile = make_tile("flat", 0.0, np.random.default_rng(0))
+        if pool < tile.num_boxes:
+            raise SystemExit(f"one_plant.py: error: --pool {pool} is smaller than the flat "
+                             f"tile's {tile.num_boxes} boxes")
         self.handles = []
         for k in range(robots):
             self.handles.append(add_a1(plant, kp=scene.pd.kp, kd=scene.pd.kd, model_name=f"a1_{k}"))
@@ -105,7 +108,7 @@ def main(argv=None):
     ap.add_argument("--robots", type=int, default=16)
     ap.add_argument("--amplitudes", default="0,0.3,0.6,1.0")
     ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--pool", type=int, default=16)
+    ap.add_argument("--pool", type=int, default=32)
     args = ap.parse_args(argv)
     scene = SceneConfig()
     print(f"{args.robots} A1s, flat tile, pool {args.pool} boxes, physics dt "
