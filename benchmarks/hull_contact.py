@@ -10,8 +10,9 @@ nearest face, so near the end of a long hull a deep foot is pushed sideways or t
 moving 1 m/s forward, once at 1 m/s down under a 30 N press and once at 2 m/s under 60 N, and the
 count is of landings that end more than 3 cm under the top after 0.4 s. Layouts: one 8 m box;
 0.5 m or 1 m pieces that abut (seams); pieces that overlap by 0.1 m (layout.shingle, what the
-tiles use). Then the price of the pieces: feet landing straight down (2 m/s, 60 N; 2.5 m/s,
-150 N) at 41 points over x in [2.0, 2.8] m, which holds two joints of the 0.5 m pieces; a foot
+tiles use). First, the measurement itself: Drake's penetration of a foot 3 cm into a 3 m
+ground box, 10 cm from its end, for a Box and for its Convex hull. Then the price of the
+pieces: feet landing straight down (2 m/s, 60 N; 2.5 m/s, 150 N) at 41 points over x in [2.0, 2.8] m, which holds two joints of the 0.5 m pieces; a foot
 inside one piece near the end of the other is pushed sideways by that one (the same measured
 penetration), so the count is of landings that end more than 1 cm from where they came down.
 """
@@ -54,6 +55,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.landings < 1:
         raise SystemExit("hull_contact.py: error: --landings must be >= 1")
+    penetration_near_an_end()
     xs = np.linspace(0.03, 1.5, args.landings)
     total = len(xs) * len(LANDINGS)
     print(f"{total} landings per row: x in [0.03, 1.5] m from the ground's end, vx 1 m/s, "
@@ -72,6 +74,48 @@ def main(argv=None):
               f"{np.sum(row['hull'] < -0.03):9d}/{total} {np.sum(row['hull'] < -0.5):12d}/{total}",
               flush=True)
     joint_kicks()
+
+
+def penetration_near_an_end() -> None:
+    from pydrake.geometry import Box, Sphere
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+    from pydrake.systems.framework import DiagramBuilder
+
+    from leeps_drake.env_instance import box_hull
+    from tests.terrain.test_terrain_seams import FOOT_RADIUS
+    c, s = np.array([1.5, 0.0, -0.5]), np.array([3.0, 2.4, 1.0])
+    print("a foot 3 cm into a 3 m ground box, 10 cm from its end (true: depth 0.05 m, up):")
+    for name in ("Box", "Convex hull"):
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.02), builder)
+        if name == "Box":
+            plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(c), Box(*s),
+                                            "ground", _proximity())
+        else:
+            plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(),
+                                            box_hull(c, s, np.eye(3)), "ground", _proximity())
+        foot = plant.AddRigidBody("foot", SpatialInertia(1.0, np.zeros(3),
+                                                         UnitInertia.SolidSphere(FOOT_RADIUS)))
+        plant.RegisterCollisionGeometry(foot, RigidTransform(), Sphere(FOOT_RADIUS), "foot",
+                                        _proximity())
+        plant.Finalize()
+        diagram = builder.Build()
+        context = plant.GetMyMutableContextFromRoot(diagram.CreateDefaultContext())
+        plant.SetFreeBodyPose(context, foot, RigidTransform([0.1, 0.0, -0.03]))
+        pair = plant.get_geometry_query_input_port().Eval(context).ComputePointPairPenetration()[0]
+        n = pair.nhat_BA_W * np.sign(pair.nhat_BA_W[2] or 1.0)  # the sign depends on the order
+        print(f"  {name:12s} depth {pair.depth:.3f} m along ({n[0]:+.2f}, {n[1]:+.2f}, "
+              f"{n[2]:+.2f})")
+
+
+def _proximity():
+    from pydrake.geometry import AddContactMaterial, ProximityProperties
+    from pydrake.multibody.plant import CoulombFriction
+    props = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
+    return props
 
 
 def joint_kicks() -> None:

@@ -43,13 +43,17 @@ POOL_GROWTH = 16  # terrain pools grow in steps of this many boxes
 END_REASONS = ("time_out", "broken", "body_contact", "tilt", "low_base", "off_course")
 
 
+def pool_room(num_boxes: int) -> int:
+    """num_boxes rounded up to a multiple of POOL_GROWTH."""
+    return -(-num_boxes // POOL_GROWTH) * POOL_GROWTH
+
+
 @functools.lru_cache(maxsize=None)
 def pool_size_for(kind: str) -> int:
-    """Terrain boxes to pool for an env of this kind: the most of six tiles (d = 0, 0.5, 1, two
-    seeds each) rounded up to POOL_GROWTH. A tile that needs more grows its pool (_grow_pool)."""
-    most = max(make_tile(kind, d, np.random.default_rng(seed)).num_boxes
-               for d in (0.0, 0.5, 1.0) for seed in (0, 1))
-    return -(-most // POOL_GROWTH) * POOL_GROWTH
+    """Terrain boxes to pool for an env of this kind: pool_room of the most of six tiles (d = 0,
+    0.5, 1, two seeds each). A tile that needs more grows its pool (_grow_pool)."""
+    return pool_room(max(make_tile(kind, d, np.random.default_rng(seed)).num_boxes
+                         for d in (0.0, 0.5, 1.0) for seed in (0, 1)))
 
 
 class LeepsEnv:
@@ -78,8 +82,8 @@ class LeepsEnv:
             thresholds=CurriculumThresholds(promote_failed=config.curriculum.promote_failed),
             weights=config.curriculum.weights())
         # Each pool sized up front for its env's kind: a pool that grows rebuilds the world, and
-        # the rebuilt worlds' memory stayed with the process (16 flat envs: +26.8 MB per env
-        # grown from 16 boxes to 32, +8.1 MB built with 32).
+        # the rebuilt worlds' memory stayed with the process (benchmarks/env_speed.py, 16 flat
+        # envs: +26.5 MB per env grown from 16 boxes to 32, +7.9 MB built with 32).
         pools = [max(config.terrain_pool_size, pool_size_for(self.curriculum.kind_of(i)))
                  for i in range(n)]
         self.worlds = [EnvWorld(config.scene, [pools[i] for i in p], depth) for p in parts]
@@ -363,7 +367,7 @@ class LeepsEnv:
         w, span = self._world[i], self._spans[self._world[i]]
         old = self.worlds[w]
         sizes = [old.pool_size(k) for k in range(old.num_robots)]
-        sizes[self._robot[i]] = -(-num_boxes // POOL_GROWTH) * POOL_GROWTH
+        sizes[self._robot[i]] = pool_room(num_boxes)
         depth = self.cfg.depth if self.cfg.depth_enabled else None
         world = self.worlds[w] = EnvWorld(self.cfg.scene, sizes, depth)
         for j in range(span.start, span.stop):

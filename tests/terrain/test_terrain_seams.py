@@ -141,3 +141,30 @@ def test_a_landing_foot_stays_on_every_piece_near_the_ground_edge():
     boxes = list(zip(tile.box_centers, tile.box_sizes, tile.box_rotations))
     for x in edge - xs:
         assert drop(boxes, x, "hull")[2] > -0.03, x
+
+
+def test_change_shape_does_not_move_a_shape():
+    """Why the env pours its tiles as Convex hulls, not Boxes (Drake 1.51): SceneGraph's
+    ChangeShape takes a new pose X_FG but contact queries keep the old one. If this starts to
+    fail, Drake moves shapes and the env can use exact Boxes."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.02), builder)
+    props = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
+    box = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -5.0]),
+                                          Box(1.0, 1.0, 1.0), "box", props)
+    foot = plant.AddRigidBody("foot", SpatialInertia(1.0, np.zeros(3),
+                                                     UnitInertia.SolidSphere(FOOT_RADIUS)))
+    plant.RegisterCollisionGeometry(foot, RigidTransform(), Sphere(FOOT_RADIUS), "foot", props)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    sg_context = scene_graph.GetMyMutableContextFromRoot(context)
+    plant.SetFreeBodyPose(plant.GetMyMutableContextFromRoot(context), foot,
+                          RigidTransform([0.0, 0.0, 0.01]))
+    scene_graph.ChangeShape(sg_context, plant.get_source_id(), box, Box(2.0, 2.0, 1.0),
+                            RigidTransform([0.0, 0.0, -0.5]))  # its top at z = 0, under the foot
+    query = scene_graph.get_query_output_port().Eval(sg_context)
+    assert query.inspector().GetPoseInFrame(box).translation()[2] == pytest.approx(-0.5)
+    assert query.GetPoseInWorld(box).translation()[2] == pytest.approx(-5.0)  # not moved
+    assert len(query.ComputePointPairPenetration()) == 0  # so the foot touches nothing
