@@ -8,13 +8,14 @@ penetration deeper than the sphere's radius along the line from the hull's centr
 nearest face, so near the end of a long hull a deep foot is pushed sideways or through it. Here a
 2 cm, 1 kg foot sphere lands (SAP, dt 0.02) at x in [0.03, 1.5] m from the end of 8 m of ground,
 moving 1 m/s forward, once at 1 m/s down under a 30 N press and once at 2 m/s under 60 N, and the
-count is of landings that end more than 3 cm under the top after 0.4 s. Layouts: one 8 m box;
-0.5 m or 1 m pieces that abut (seams); pieces that overlap by 0.1 m (layout.shingle, what the
-tiles use). First, the measurement itself: Drake's penetration of a foot 3 cm into a 3 m
-ground box, 10 cm from its end, for a Box and for its Convex hull. Then the price of the
-pieces: feet landing straight down (2 m/s, 60 N; 2.5 m/s, 150 N) at 41 points over x in [2.0, 2.8] m, which holds two joints of the 0.5 m pieces; a foot
-inside one piece near the end of the other is pushed sideways by that one (the same measured
-penetration), so the count is of landings that end more than 1 cm from where they came down.
+count is of landings that end more than 3 cm under the top after 0.4 s. Layouts: one 8 m box; 0.5
+m or 1 m pieces that abut (seams); pieces that overlap by 0.1 m (layout.shingle, what the tiles
+use). First, the measurement itself: Drake's penetration of a foot 3 cm into a 3 m ground box, 10
+cm from its end, for a Box and for its Convex hull. Then the price of the pieces: feet landing
+straight down (2 m/s, 60 N; 2.5 m/s, 150 N) at 41 points over x in [2.0, 2.8] m, which holds two
+joints of the 0.5 m pieces; a foot inside one piece near the end of the other is pushed sideways
+by that one (the same measured penetration), so the count is of landings that end more than 1 cm
+from where they came down.
 """
 from __future__ import annotations
 
