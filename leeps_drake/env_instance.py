@@ -51,6 +51,13 @@ def box_hull(center, size, rotation) -> Convex:
     return Convex(np.ascontiguousarray(verts.T), "box")
 
 
+def box_keys(tile: Tile) -> list[bytes]:
+    """One key per box of the tile: the bytes of its centre, size and rotation."""
+    rows = np.concatenate([tile.box_centers, tile.box_sizes,
+                           tile.box_rotations.reshape(-1, 9)], axis=1)
+    return [r.tobytes() for r in rows]
+
+
 def _perception() -> PerceptionProperties:
     props = PerceptionProperties()
     props.AddProperty("phong", "diffuse", Rgba(0.7, 0.6, 0.5, 1.0))
@@ -145,7 +152,8 @@ class EnvWorld:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = sg.GetMyMutableContextFromRoot(self.context)
         self._action = self.diagram.get_input_port(0).FixValue(self.context, np.zeros(12 * K))
-        self._pool_used = [0] * K
+        # What each pool slot holds: a box's key (box_keys), or None while parked.
+        self._slot_keys = [[None] * n for n in pool_sizes]
         self._source = plant.get_source_id()
         self._nominal_mass = [h.base_body.default_mass() for h in self.handles]
         # Robot layout <-> plant: gather[k] indexes the plant's [q; v] for robot k's [q; v];
@@ -209,19 +217,40 @@ class EnvWorld:
 
     # --- per-episode configuration -------------------------------------------------------
     def set_tile(self, k: int, tile: Tile) -> None:
-        """Pours the tile's boxes into robot k's pool; parks the rest (only boxes that change)."""
-        n, pool = tile.num_boxes, self._pools[k]
+        """Pours the tile's boxes into robot k's pool; parks the boxes it no longer needs.
+
+        Only slots that change are reshaped: a box the pool already holds (the same centre,
+        size and rotation) keeps its slot, wherever the new tile lists it. A ChangeShape costs
+        time in proportion to the world's geometries (Drake's collision filter adds and drops
+        the reshaped one against every other): 0.2 ms in a one-robot world, 0.8 ms with 10
+        robots of 112 boxes each. Consecutive tiles of one kind share 0-100% of their boxes
+        (flat all, slope 0.74, stairs 0.68, rough 0.31, tunnel none; benchmarks/tile_swap.py)."""
+        n, pool, held = tile.num_boxes, self._pools[k], self._slot_keys[k]
         if n > len(pool):
             raise ValueError(f"tile '{tile.kind}' has {n} boxes; the robot's pool holds "
                              f"{len(pool)} (raise env.terrain_pool_size)")
-        for j in range(max(n, self._pool_used[k])):
-            shape = (box_hull(tile.box_centers[j] + self.offsets[k], tile.box_sizes[j],
-                              tile.box_rotations[j]) if j < n else self._parked(k, j))
-            self.scene_graph.ChangeShape(self.sg_context, self._source, pool[j], shape)
-            if self._visual_pools[k]:
-                self.scene_graph.ChangeShape(self.sg_context, self._source,
-                                             self._visual_pools[k][j], shape)
-        self._pool_used[k] = n
+        keys = box_keys(tile)
+        slot_of = {key: j for j, key in enumerate(held) if key is not None}
+        new = []  # indices of the tile's boxes that need a slot
+        for i, key in enumerate(keys):
+            if slot_of.pop(key, None) is None:
+                new.append(i)
+        # Free slots: the stale ones first (reshaping one saves parking it), then parked ones.
+        stale = sorted(slot_of.values())
+        free = stale + [j for j, key in enumerate(held) if key is None]
+        for i, j in zip(new, free):
+            self._reshape(k, j, box_hull(tile.box_centers[i] + self.offsets[k],
+                                         tile.box_sizes[i], tile.box_rotations[i]))
+            held[j] = keys[i]
+        for j in stale[len(new):]:
+            self._reshape(k, j, self._parked(k, j))
+            held[j] = None
+
+    def _reshape(self, k: int, j: int, shape: Convex) -> None:
+        self.scene_graph.ChangeShape(self.sg_context, self._source, self._pools[k][j], shape)
+        if self._visual_pools[k]:
+            self.scene_graph.ChangeShape(self.sg_context, self._source,
+                                         self._visual_pools[k][j], shape)
 
     def set_dynamics(self, k: int, *, added_mass: float, motor_strength: np.ndarray,
                      friction: float) -> None:
