@@ -93,16 +93,39 @@ def rasterize_polytopes(polytopes: list[tuple[np.ndarray, np.ndarray]], grid: Gr
 
     ``vertices`` (each polytope's (V, 3) corners) is optional: it saves solving for them.
     """
-    X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
     if vertices is None:
         vertices = [_vertices(n, d) for n, d in polytopes]
-    pieces = []  # (slice_x, slice_y, lo, hi) over each polytope's footprint only
-    for (normals, offsets), verts in zip(polytopes, vertices):
-        sx, sy = _footprint(verts, grid)
-        if sx is None:
-            continue
-        lo, hi = vertical_intervals(normals, offsets, X[sx, sy], Y[sx, sy])
-        pieces.append((sx, sy, lo, hi))
+    X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
+    pieces = [_polytope_piece(n, d, verts, grid, X, Y)
+              for (n, d), verts in zip(polytopes, vertices)]
+    return _stack([p for p in pieces if p is not None], grid, floor_z)
+
+
+def _polytope_piece(normals, offsets, verts, grid: GridSpec, X, Y):
+    """(slice_x, slice_y, lo, hi) over the polytope's footprint, or None off the grid."""
+    sx, sy = _footprint(verts, grid)
+    if sx is None:
+        return None
+    lo, hi = vertical_intervals(normals, offsets, X[sx, sy], Y[sx, sy])
+    return sx, sy, lo, hi
+
+
+def _aligned_box_piece(center, size, grid: GridSpec):
+    """The piece of an axis-aligned box: the cells whose centres it covers (FACE_EPS included,
+    as vertical_intervals decides for its side faces), with scalar lo and hi."""
+    h = 0.5 * size
+    cells = []
+    for axis, coords in ((0, grid.xs), (1, grid.ys)):
+        # The side faces' test of vertical_intervals: (offset - coordinate) >= -FACE_EPS.
+        inside = np.flatnonzero(((center[axis] + h[axis]) - coords >= -FACE_EPS)
+                                & ((-center[axis] + h[axis]) + coords >= -FACE_EPS))
+        if len(inside) == 0:
+            return None
+        cells.append(slice(int(inside[0]), int(inside[-1]) + 1))
+    return cells[0], cells[1], -((-center[2]) + h[2]), center[2] + h[2]
+
+
+def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np.ndarray]:
     height = np.full((grid.nx, grid.ny), floor_z)
     # Fixpoint: stacks (a rock on a step on the slab) need one pass per layer.
     for _ in range(len(pieces) + 1):
@@ -125,10 +148,26 @@ def rasterize_polytopes(polytopes: list[tuple[np.ndarray, np.ndarray]], grid: Gr
 
 def rasterize_boxes(centers, sizes, rotations, grid: GridSpec,
                     floor_z: float = FLOOR_Z) -> tuple[np.ndarray, np.ndarray]:
-    """Height and ceiling maps of boxes (K, 3) centres, (K, 3) sizes, (K, 3, 3) R_WB."""
-    polys = [box_planes(c, s, R) for c, s, R in zip(centers, sizes, rotations)]
-    return rasterize_polytopes(polys, grid, floor_z,
-                               [box_corners(c, s, R) for c, s, R in zip(centers, sizes, rotations)])
+    """Height and ceiling maps of boxes (K, 3) centres, (K, 3) sizes, (K, 3, 3) R_WB.
+
+    Axis-aligned boxes (most of every tile) skip the plane tests: their cells and interval
+    follow from the centre and size alone, the same cells and values as the general path."""
+    X = Y = None
+    pieces = []
+    for c, s, R in zip(centers, sizes, rotations):
+        c, s, R = (np.asarray(a, dtype=float) for a in (c, s, R))
+        if np.array_equal(R, _EYE):
+            piece = _aligned_box_piece(c, s, grid)
+        else:
+            if X is None:
+                X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
+            piece = _polytope_piece(*box_planes(c, s, R), box_corners(c, s, R), grid, X, Y)
+        if piece is not None:
+            pieces.append(piece)
+    return _stack(pieces, grid, floor_z)
+
+
+_EYE = np.eye(3)
 
 
 def box_corners(center, size, rotation) -> np.ndarray:

@@ -190,42 +190,52 @@ def split_t_junctions(lohi: list, tol: float = 1e-9) -> list:
     crossing it meets no face; the cuts leave seams along the direction of travel instead.
     """
     boxes = [np.array(b, dtype=float) for b in lohi]
-    changed = True
-    while changed:
-        changed = False
-        for axis in (0, 1):
-            across = 1 - axis
-            for i in range(len(boxes)):
-                for j in range(len(boxes)):
-                    a, b = boxes[i], boxes[j]
-                    if (i == j or abs(a[axis + 3] - b[axis]) > tol
-                            or abs(a[2] - b[2]) > tol or abs(a[5] - b[5]) > tol):
-                        continue  # not abutting along axis (a before b) with equal z extents
-                    lo = max(a[across], b[across])
-                    hi = min(a[across + 3], b[across + 3])
-                    if hi <= lo + tol:
-                        continue  # they only touch at a corner or not at all
-                    for k in (i, j):  # cut each box at the other's edges inside its span
-                        box = boxes[k]
-                        cuts = [c for c in (lo, hi)
-                                if box[across] + tol < c < box[across + 3] - tol]
-                        if cuts:
-                            edges = [box[across], *cuts, box[across + 3]]
-                            pieces = []
-                            for e0, e1 in zip(edges[:-1], edges[1:]):
-                                piece = box.copy()
-                                piece[across], piece[across + 3] = e0, e1
-                                pieces.append(piece)
-                            boxes[k] = pieces[0]
-                            boxes.extend(pieces[1:])
-                            changed = True
-                    if changed:
-                        break
-                if changed:
-                    break
-            if changed:
-                break
-    return boxes
+    while True:
+        pair = _first_t_junction(np.array(boxes).reshape(-1, 6), tol)
+        if pair is None:
+            return boxes
+        axis, i, j = pair
+        across = 1 - axis
+        a, b = boxes[i], boxes[j]
+        lo = max(a[across], b[across])
+        hi = min(a[across + 3], b[across + 3])
+        for k in (i, j):  # cut each box at the other's edges inside its span
+            box = boxes[k]
+            cuts = [c for c in (lo, hi) if box[across] + tol < c < box[across + 3] - tol]
+            if cuts:
+                edges = [box[across], *cuts, box[across + 3]]
+                pieces = []
+                for e0, e1 in zip(edges[:-1], edges[1:]):
+                    piece = box.copy()
+                    piece[across], piece[across + 3] = e0, e1
+                    pieces.append(piece)
+                boxes[k] = pieces[0]
+                boxes.extend(pieces[1:])
+
+
+def _first_t_junction(B: np.ndarray, tol: float):
+    """(axis, i, j) of the first pair, in (axis, i, j) order, where box i abuts box j along
+    axis with the same z extent and one of them needs a cut at the other's edges; else None."""
+    same_z = ((np.abs(B[:, None, 2] - B[None, :, 2]) <= tol)
+              & (np.abs(B[:, None, 5] - B[None, :, 5]) <= tol))
+    np.fill_diagonal(same_z, False)
+    for axis in (0, 1):
+        across = 1 - axis
+        abut = same_z & (np.abs(B[:, None, axis + 3] - B[None, :, axis]) <= tol)
+        if not abut.any():
+            continue
+        b_lo, b_hi = B[:, across], B[:, across + 3]
+        lo = np.maximum(b_lo[:, None], b_lo[None])
+        hi = np.minimum(b_hi[:, None], b_hi[None])
+        cut = np.zeros_like(abut)
+        for k_lo, k_hi in ((b_lo[:, None], b_hi[:, None]), (b_lo[None], b_hi[None])):  # i, j
+            for c in (lo, hi):
+                cut |= (k_lo + tol < c) & (c < k_hi - tol)
+        found = abut & (hi > lo + tol) & cut
+        if found.any():
+            i, j = np.unravel_index(np.argmax(found), found.shape)
+            return axis, int(i), int(j)
+    return None
 
 
 def obstacle(boxes: list, length: float, critical_name: str,

@@ -39,6 +39,18 @@ def test_box_corners_footprint_gives_the_same_maps_as_solving_for_vertices():
     np.testing.assert_array_equal(fast[1], slow[1])
 
 
+
+@pytest.mark.parametrize("kind", sorted(GENERATORS))
+def test_axis_aligned_boxes_give_the_same_maps_as_their_planes(kind):
+    """rasterize_boxes' shortcut for unrotated boxes: bit for bit the general plane tests,
+    cells on a face included (heightmap.FACE_EPS)."""
+    tile = make_tile(kind, 0.5, np.random.default_rng(2))
+    boxes = list(zip(tile.box_centers, tile.box_sizes, tile.box_rotations))
+    slow = rasterize_polytopes([box_planes(*b) for b in boxes], tile.grid,
+                               vertices=[box_corners(*b) for b in boxes])
+    np.testing.assert_array_equal(tile.height, slow[0])
+    np.testing.assert_array_equal(tile.ceiling, slow[1])
+
 UNCUT = dataclasses.replace(LAYOUT, max_piece=np.inf)
 
 
