@@ -220,24 +220,31 @@ class EnvWorld:
         """Pours the tile's boxes into robot k's pool; parks the boxes it no longer needs.
 
         Only slots that change are reshaped: a box the pool already holds (the same centre,
-        size and rotation) keeps its slot, wherever the new tile lists it. A ChangeShape costs
-        time in proportion to the world's geometries (Drake's collision filter adds and drops
-        the reshaped one against every other): 0.2 ms in a one-robot world, 0.8 ms with 10
-        robots of 112 boxes each. Consecutive tiles of one kind share 0-100% of their boxes
-        (flat all, slope 0.74, stairs 0.68, rough 0.31, tunnel none; benchmarks/tile_swap.py)."""
+        size and rotation) keeps its slot, wherever the new tile lists it. A ChangeShape's cost
+        grows with the world's geometries (Drake's collision filter adds and drops the reshaped
+        one against every other): 0.2 ms in a one-robot world, 0.8 ms with 10 robots of 112
+        boxes each. Consecutive tiles of one kind share 0-100% of their boxes (flat all, slope
+        0.74, stairs 0.68, rough 0.31, tunnel none; benchmarks/tile_swap.py)."""
         n, pool, held = tile.num_boxes, self._pools[k], self._slot_keys[k]
         if n > len(pool):
             raise ValueError(f"tile '{tile.kind}' has {n} boxes; the robot's pool holds "
                              f"{len(pool)} (raise env.terrain_pool_size)")
         keys = box_keys(tile)
-        slot_of = {key: j for j, key in enumerate(held) if key is not None}
+        # The slots of each box the pool holds (a list: a tile may hold one box twice).
+        slots_of: dict[bytes, list[int]] = {}
+        for j, key in enumerate(held):
+            if key is not None:
+                slots_of.setdefault(key, []).append(j)
         new = []  # indices of the tile's boxes that need a slot
         for i, key in enumerate(keys):
-            if slot_of.pop(key, None) is None:
+            if not slots_of.get(key):
                 new.append(i)
+            else:
+                slots_of[key].pop()
         # Free slots: the stale ones first (reshaping one saves parking it), then parked ones.
-        stale = sorted(slot_of.values())
+        stale = sorted(j for slots in slots_of.values() for j in slots)
         free = stale + [j for j, key in enumerate(held) if key is None]
+        assert len(free) >= len(new), "pool bookkeeping lost a slot"
         for i, j in zip(new, free):
             self._reshape(k, j, box_hull(tile.box_centers[i] + self.offsets[k],
                                          tile.box_sizes[i], tile.box_rotations[i]))

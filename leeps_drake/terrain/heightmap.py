@@ -26,6 +26,7 @@ TOUCH_EPS = 0.01  # [m] an interval starting this close above the ground rests o
 # not to whichever the rounding of their offsets picks (fused and unfused boxes then disagreed).
 FACE_EPS = 1e-9
 NO_CEILING = np.inf
+_EYE = np.eye(3)  # rasterize_boxes' test for an unrotated box
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,7 @@ def _aligned_box_piece(center, size, grid: GridSpec):
         if len(inside) == 0:
             return None
         cells.append(slice(int(inside[0]), int(inside[-1]) + 1))
+    # lo and hi as vertical_intervals computes them from box_planes' offsets, bit for bit.
     return cells[0], cells[1], -((-center[2]) + h[2]), center[2] + h[2]
 
 
@@ -165,9 +167,6 @@ def rasterize_boxes(centers, sizes, rotations, grid: GridSpec,
         if piece is not None:
             pieces.append(piece)
     return _stack(pieces, grid, floor_z)
-
-
-_EYE = np.eye(3)
 
 
 def box_corners(center, size, rotation) -> np.ndarray:

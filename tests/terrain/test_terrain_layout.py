@@ -1,14 +1,15 @@
 """Box helpers and assembly: rotations, box tops, corners as the footprint, grid choice."""
+import dataclasses
+
 import numpy as np
 import pytest
 
-from leeps_drake.terrain.heightmap import (GridSpec, box_corners, box_planes,
-                                           rasterize_boxes, rasterize_polytopes)
 from leeps_drake.terrain.generators import GENERATORS, make_tile
-import dataclasses
-
+from leeps_drake.terrain.heightmap import (FACE_EPS, GridSpec, box_corners, box_planes,
+                                           rasterize_boxes, rasterize_polytopes)
 from leeps_drake.terrain.layout import (LAYOUT, assemble_tile, column, merge_coplanar, obstacle,
-                                        rot_rpy, rot_y, shingle, slab, stack, top_height)
+                                        rot_rpy, rot_y, shingle, slab, split_t_junctions, stack,
+                                        top_height)
 from leeps_drake.terrain.tile import TILE_GRID
 
 
@@ -39,17 +40,45 @@ def test_box_corners_footprint_gives_the_same_maps_as_solving_for_vertices():
     np.testing.assert_array_equal(fast[1], slow[1])
 
 
+def hand_built_boxes():
+    """Unrotated boxes on awkward spots of a 5 cm grid: faces on cell centres and FACE_EPS off
+    them, boxes partly off the grid, one thinner than a cell, one floating (a ceiling)."""
+    e = FACE_EPS
+    return [((0.0, 0.0, -0.5), (1.0, 1.0, 1.0)), ((0.5 + 0.5 * e, 0.1, 0.05), (0.3, 0.2, 0.1)),
+            ((0.25 - 2 * e, -0.1, 0.1), (0.1, 0.1, 0.2)), ((-1.1, 0.0, 0.0), (0.6, 3.0, 0.4)),
+            ((0.7, 0.7, 0.0), (1e-4, 0.5, 0.3)), ((0.3, -0.3, 0.6), (0.4, 0.4, 0.05)),
+            ((1.4, 0.95, 0.2), (0.5, 0.5, 0.2)), ((0.1, 0.2, 0.0), (0.0, 0.2, 0.1))]
 
-@pytest.mark.parametrize("kind", sorted(GENERATORS))
+
+@pytest.mark.parametrize("kind", sorted(GENERATORS) + ["hand-built"])
 def test_axis_aligned_boxes_give_the_same_maps_as_their_planes(kind):
     """rasterize_boxes' shortcut for unrotated boxes: bit for bit the general plane tests,
     cells on a face included (heightmap.FACE_EPS)."""
-    tile = make_tile(kind, 0.5, np.random.default_rng(2))
-    boxes = list(zip(tile.box_centers, tile.box_sizes, tile.box_rotations))
-    slow = rasterize_polytopes([box_planes(*b) for b in boxes], tile.grid,
+    if kind == "hand-built":
+        grid = GridSpec.covering(-1.0, 1.5, -1.0, 1.0, 0.05)
+        boxes = [(np.array(c), np.array(s), np.eye(3)) for c, s in hand_built_boxes()]
+        fast = rasterize_boxes(*stack(boxes), grid)
+    else:
+        tile = make_tile(kind, 0.5, np.random.default_rng(2))
+        boxes = list(zip(tile.box_centers, tile.box_sizes, tile.box_rotations))
+        grid, fast = tile.grid, (tile.height, tile.ceiling)
+    slow = rasterize_polytopes([box_planes(*b) for b in boxes], grid,
                                vertices=[box_corners(*b) for b in boxes])
-    np.testing.assert_array_equal(tile.height, slow[0])
-    np.testing.assert_array_equal(tile.ceiling, slow[1])
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+
+
+def test_a_t_junction_cuts_the_wider_box_at_the_narrower_ones_sides():
+    """A 0.4 m wide log meets a 2 m wide platform at its height: the platform is cut at y =
+    +-0.2, the log is not; boxes that only touch at a corner or differ in z are left alone."""
+    log = [0.0, -0.2, -0.5, 2.0, 0.2, 0.0]
+    platform = [2.0, -1.0, -0.5, 3.0, 1.0, 0.0]
+    corner = [3.0, 1.0, -0.5, 3.5, 1.5, 0.0]  # touches the platform's corner only
+    lower = [-1.0, -1.0, -0.6, 0.0, 1.0, -0.1]  # abuts the log, other z extent
+    out = [list(b) for b in split_t_junctions([log, platform, corner, lower])]
+    assert out[:4] == [log, [2.0, -1.0, -0.5, 3.0, -0.2, 0.0], corner, lower]
+    assert out[4:] == [[2.0, -0.2, -0.5, 3.0, 0.2, 0.0], [2.0, 0.2, -0.5, 3.0, 1.0, 0.0]]
+
 
 UNCUT = dataclasses.replace(LAYOUT, max_piece=np.inf)
 
