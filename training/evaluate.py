@@ -16,9 +16,11 @@ the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}
 evaluation sets num_envs, seed and the curriculum itself, and keys that change the observation
 sizes (control_dt, history_length, scan) do not fit the policy.
 
-The episodes are drawn in rounds of --num-envs envs (round r: env seed EVAL_SEED + r), so two
-evaluations see the same episodes only with the same --num-envs (the first k episodes of a run
-with more --episodes are those of one with k); the JSON records num_envs and seed.
+The episodes are drawn in rounds of --num-envs envs (round r: env seed --seed + r, EVAL_SEED by
+default), so two evaluations see the same episodes only with the same --num-envs and --seed (the
+first k episodes of a run with more --episodes are those of one with k); the JSON records
+num_envs and seed. A checkpoint picked for its scores on the default seeds is best confirmed on
+fresh episodes: a --seed whose rounds miss EVAL_SEED's (123 to 123 + rounds - 1).
 """
 import argparse
 import dataclasses
@@ -174,6 +176,9 @@ def main(argv=None):
     ap.add_argument("--difficulties", default="0,0.5,1")
     ap.add_argument("--episodes", type=int, default=16)
     ap.add_argument("--num-envs", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=EVAL_SEED,
+                    help=f"env seed of the first round of envs (default {EVAL_SEED}, the seed "
+                         "every committed evaluation used; another gives fresh episodes)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--stochastic", action="store_true",
                     help="add the policy's Gaussian noise to its mean action")
@@ -206,7 +211,7 @@ def main(argv=None):
         for d in diffs:
             t0 = time.perf_counter()
             details = [] if args.episodes_out else None
-            r = evaluate(ckpt, kind, d, args.episodes, args.num_envs,
+            r = evaluate(ckpt, kind, d, args.episodes, args.num_envs, seed=args.seed,
                          stochastic=args.stochastic, details=details)
             if details is not None:
                 episode_rows += details
@@ -222,7 +227,7 @@ def main(argv=None):
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
                                         "stochastic": args.stochastic,
-                                        "num_envs": args.num_envs, "seed": EVAL_SEED,
+                                        "num_envs": args.num_envs, "seed": args.seed,
                                         "overrides": args.overrides, "results": rows},
                                        indent=1))
 
