@@ -83,7 +83,7 @@ def test_observation_shapes_and_documented_layouts():
     assert env.obs_sizes["priv"] == layout_size(PRIV_LAYOUT) == 9
     assert env.obs_sizes["factors"] == layout_size(FACTOR_LAYOUT) == 15
     assert env.obs_sizes["history"] == cfg.history_length * 46
-    assert (env.obs_sizes["scan"], env.obs_sizes["apex"]) == (208, 27)
+    assert (env.obs_sizes["scan"], env.obs_sizes["apex"]) == (208, 33)
 
     # The first observation of an upright robot spawned at rest above flat ground (top z = 0).
     p, qi = env.q_full[:, 4:7], np.arange(7, 19)  # the robot layout's joints

@@ -284,3 +284,37 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
     assert hip["dq_mean"] == pytest.approx(Q_LOWER[9] - DEFAULT_Q[9], abs=0.03)
     assert hip["action_mean"] == pytest.approx(-8.0) and hip["action_saturated"] == 1.0
     assert abs(other["dq_mean"]) < 0.05 and r["mirrored"]
+
+
+def test_grow_obs_adds_apex_dots_without_changing_the_policy_and_the_run_resumes(tmp_path):
+    """A run trained with the forward apex grid only, grown to the default grids (6 more dots
+    behind the base): same actions, values and latents for any values of the new dots."""
+    import torch
+
+    from training import grow_obs
+    from training.teacher import load_teacher
+    run_dir = tmp_path / "forward_apex"
+    ahead = "{env: {scan: {apex_grids: [{x_min: 0.0, x_max: 1.2, y_min: -0.15, y_max: 0.15, " \
+            "spacing: 0.15}]}}}"
+    train.main(["--config", str(SMOKE), "--run-dir", str(run_dir), "--set", ahead])
+    old = load_teacher(run_dir / "last.pt")
+    grow_obs.main(["--checkpoint", str(run_dir / "last.pt"), "--config", str(SMOKE)])
+    new = load_teacher(run_dir / "last.pt")
+    assert (old.obs_sizes["apex"], new.obs_sizes["apex"]) == (27, 33)
+    rng = np.random.default_rng(0)
+    obs = {g: rng.normal(size=(5, n)).astype(np.float32) for g, n in old.obs_sizes.items()}
+    for seed in (1, 2):  # the new dots' values do not matter
+        grown = dict(obs, apex=np.concatenate(
+            [obs["apex"], np.random.default_rng(seed).normal(size=(5, 6)) * 5], axis=1))
+        with torch.no_grad():
+            a_old = old.act(old.normalize(obs), estimated_priv=False, adapted_latent=False)
+            a_new = new.act(new.normalize(grown), estimated_priv=False, adapted_latent=False)
+            v_old = old.actor_critic.value(old.normalize(obs))
+            v_new = new.actor_critic.value(new.normalize(grown))
+        torch.testing.assert_close(a_new, a_old, rtol=0, atol=1e-6)
+        torch.testing.assert_close(v_new, v_old, rtol=0, atol=1e-6)
+    train.main(["--resume", str(run_dir), "--config", str(SMOKE), "--iterations", "3"])
+    assert [int(r["iteration"]) for r in _rows(run_dir)] == [0, 1, 2]
+    with pytest.raises(SystemExit, match="shrink"):
+        grow_obs.main(["--checkpoint", str(run_dir / "last.pt"), "--config", str(SMOKE),
+                       "--set", ahead])

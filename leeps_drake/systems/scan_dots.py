@@ -55,6 +55,15 @@ def _apex_grid() -> ScanGrid:
     return ScanGrid(0.0, 1.2, -0.15, 0.15, 0.15)  # 9 x 3 = 27, overhangs ahead
 
 
+def _apex_rear_grid() -> ScanGrid:
+    """2 x 3 = 6 points over the rear of the body (trunk to x = -0.13, rear hips at -0.18).
+
+    Without them a robot leaving a tunnel saw open sky once its base passed the roof's end and
+    stood up under it: at runs/teacher2 iteration 38100 (tunnel d = 0.44, 16 episodes), 5 of the
+    11 failures were the trunk hitting the roof with the base 0.08-0.17 m past its end."""
+    return ScanGrid(-0.30, -0.15, -0.15, 0.15, 0.15)
+
+
 @dataclass
 class ScanDotConfig:
     """Layout and encoding of the scan dots (anchor_facts.md section 3 proposal)."""
@@ -62,7 +71,7 @@ class ScanDotConfig:
     terrain_grids: list[ScanGrid] = field(default_factory=lambda: [_fine_ring(), _coarse_field()])
     # Drop a grid's points that fall inside an earlier grid's rectangle (208 -> 193 by default).
     drop_overlap: bool = False
-    apex_grids: list[ScanGrid] = field(default_factory=lambda: [_apex_grid()])
+    apex_grids: list[ScanGrid] = field(default_factory=lambda: [_apex_grid(), _apex_rear_grid()])
     terrain_offset: float = 0.0  # [m] subtracted from base_z - h (EP uses 0.3 for the A1)
     terrain_min: float = -1.0  # [m]
     terrain_max: float = 1.0  # [m] a 1 m pit (FLOOR_Z) saturates here

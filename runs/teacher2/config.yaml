@@ -44,6 +44,11 @@ env:
       y_min: -0.15
       y_max: 0.15
       spacing: 0.15
+    - x_min: -0.3
+      x_max: -0.15
+      y_min: -0.15
+      y_max: 0.15
+      spacing: 0.15
     terrain_offset: 0.0
     terrain_min: -1.0
     terrain_max: 1.0

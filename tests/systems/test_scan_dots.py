@@ -69,7 +69,7 @@ SLAB = ([-2.0, -2.0, FLOOR_Z], [3.0, 2.0, 0.0])  # walkable ground, top at z = 0
 
 def test_layout_counts_and_yaml_round_trip():
     terrain, apex = scan_points(ScanDotConfig())
-    assert terrain.shape == (91 + 117, 2) and apex.shape == (27, 2)
+    assert terrain.shape == (91 + 117, 2) and apex.shape == (27 + 6, 2)
     dropped, _ = scan_points(ScanDotConfig(drop_overlap=True))
     assert len(dropped) == 208 - 15  # coarse x in {-0.2..0.6} x y in {-0.2, 0, 0.2}
     cfg = ScanDotConfig(apex_max=0.8, terrain_grids=[ScanGrid(0.0, 0.3, 0.0, 0.0, 0.1)])
@@ -104,7 +104,7 @@ def test_barrier_ahead_reads_its_height():
     sensor, context = scene[4], scene[1]
     p_W = sensor.GetOutputPort("scan_points_W").Eval(sensor.GetMyContextFromRoot(context))
     p_W = p_W.reshape(-1, 3)
-    assert p_W.shape == (208 + 27, 3)
+    assert p_W.shape == (208 + 33, 3)
     np.testing.assert_allclose(p_W[:208][on_wall, 2], 0.5, atol=0.01)
     np.testing.assert_allclose(p_W[:208, :2], pts, atol=1e-12)  # base at the origin, yaw 0
     np.testing.assert_allclose(p_W[208:, 2], BASE_Z + 1.0)  # open sky drawn at apex_max
@@ -120,6 +120,16 @@ def test_tunnel_apex_reads_the_ceiling():
     np.testing.assert_allclose(apex[~under], 1.0)  # open sky saturates at apex_max
     np.testing.assert_allclose(terrain, 0.2, atol=0.01)  # the ground, not the bar
 
+
+def test_leaving_a_tunnel_the_rear_apex_dots_still_see_the_roof():
+    # The roof ends 0.1 m behind the base: the trunk's rear (to x = -0.13) is still under it.
+    scene = _scene([SLAB, ([-1.5, -0.5, 0.3], [-0.1, 0.5, 0.5])])
+    _, apex = _read(scene, xyz=(0.0, 0.0, 0.2))
+    pts = scene[4].apex_points
+    behind = pts[:, 0] < -0.1
+    assert behind.sum() == 6  # both rear rows of the default apex grids
+    np.testing.assert_allclose(apex[behind], 0.3 - 0.2, atol=0.01)
+    np.testing.assert_allclose(apex[~behind], 1.0)  # ahead: open sky
 
 def test_gap_reads_the_pit():
     slabs = [([-2, -2, FLOOR_Z], [0.5, 2, 0.0]), ([1.1, -2, FLOOR_Z], [3, 2, 0.0])]

@@ -3,6 +3,12 @@
 env:
   num_envs: 40
   seed: 0
+  # scan: the defaults (ScanDotConfig). From runs/teacher2 iteration 38890 they include 6 apex
+  # dots behind the base (scan_dots._apex_rear_grid: 33 apex dots, 27 before), added to the
+  # trained teacher by training/grow_obs.py (zero weights on the new inputs, so the policy was
+  # unchanged at the switch). Why: leaving a tunnel, the forward-only apex grid read open sky once
+  # the base passed the roof's end, and the robots stood up with the trunk still under it (38100,
+  # tunnel d = 0.44, 16 episodes: 5 of the 11 failures, base 0.08-0.17 m past the roof's end).
   scene:
     physics:
       time_step: 0.02        # [s] SAP + built-in PD is stable here and 1 step per policy step
