@@ -67,7 +67,7 @@ def main():
     rng = np.random.default_rng(0)
     N = args.envs
 
-    # Fast path: every env its own map on TILE_GRID, terrain (208) + apex (27) per env-step.
+    # Fast path: every env its own map on TILE_GRID, terrain (208) + apex (33 by default) per env-step.
     kinds = [k for k in GENERATORS if k != "course"]
     tiles = [make_tile(kinds[i % len(kinds)], 1.0, rng) for i in range(N)]
     assert all(t.grid == TILE_GRID for t in tiles)

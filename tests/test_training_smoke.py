@@ -298,6 +298,9 @@ def test_grow_obs_adds_apex_dots_without_changing_the_policy_and_the_run_resumes
             "spacing: 0.15}]}}}"
     train.main(["--config", str(SMOKE), "--run-dir", str(run_dir), "--set", ahead])
     old = load_teacher(run_dir / "last.pt")
+    with pytest.raises(SystemExit, match="teacher.policy differs"):
+        grow_obs.main(["--checkpoint", str(run_dir / "last.pt"), "--config", str(SMOKE),
+                       "--set", "{teacher: {policy: {actor_hidden: [16]}}}"])
     grow_obs.main(["--checkpoint", str(run_dir / "last.pt"), "--config", str(SMOKE)])
     new = load_teacher(run_dir / "last.pt")
     assert (old.obs_sizes["apex"], new.obs_sizes["apex"]) == (27, 33)

@@ -6,11 +6,15 @@
 For a config that appends entries to an observation group (a second apex scan grid, say), so
 that a trained run can go on with the new inputs instead of starting over. Every first layer
 that reads a grown group gets zero weights for the new entries, so the grown policy, value and
-latents equal the old ones for any values of those entries; Adam's moments get zeros there and
-the normalizer's running statistics for the new entries start at the group's average entry. The
-checkpoint's obs_sizes, env config and config text become the new config's. Only the actor-critic
-may read a grown group (the estimator and the adaptation module read the history, which cannot
-grow here). Writes atomically over --checkpoint unless --out is given; `train.py --resume` then
+latents equal the old ones for any values of those entries. Adam's first moments there are zero
+and its second moments each row's mean over the segment's old columns (zeros would make the first
+steps on the new weights ~3x the learning rate). The normalizer's statistics for the new entries
+are the group's average entry; the group shares one sample count, so after a long run they barely
+move again: fine for entries distributed like the old ones (more scan dots), not otherwise. The
+checkpoint's obs_sizes, env config and config text become the new config's, and a saved env
+state (with its old-width observations) is dropped, so the env resets on resume. Only the
+actor-critic may read a grown group (the estimator and the adaptation module read the history,
+which cannot grow here), and the config's policy must be the checkpoint's. Writes atomically over --checkpoint unless --out is given; `train.py --resume` then
 continues with the new config.
 """
 from __future__ import annotations
@@ -49,15 +53,18 @@ def first_layer_inputs(actor_critic, obs_sizes) -> dict[str, list[tuple[str, int
     return out
 
 
-def grow_columns(w: torch.Tensor, old: list[tuple[str, int]], new: list[tuple[str, int]]
-                 ) -> torch.Tensor:
+def grow_columns(w: torch.Tensor, old: list[tuple[str, int]], new: list[tuple[str, int]],
+                 fill_mean: bool = False) -> torch.Tensor:
     """w (out, sum of old sizes) -> (out, sum of new sizes): each segment's old columns in place,
-    its added columns (at the segment's end) zero."""
+    its added columns (at the segment's end) zero, or with fill_mean each row's mean over the
+    segment's old columns."""
     out = torch.zeros(w.shape[0], sum(n for _, n in new), dtype=w.dtype)
     i = j = 0
     for (name, n_old), (name_new, n_new) in zip(old, new, strict=True):
         assert name == name_new and n_new >= n_old
         out[:, j:j + n_old] = w[:, i:i + n_old]
+        if fill_mean and n_new > n_old and n_old > 0:
+            out[:, j + n_old:j + n_new] = w[:, i:i + n_old].mean(dim=1, keepdim=True)
         i, j = i + n_old, j + n_new
     return out
 
@@ -77,6 +84,9 @@ def grow(payload: dict, cfg: TrainRunConfig) -> tuple[dict, dict[str, tuple[int,
     if not grown:
         return payload, grown
     teacher_cfg = dataclass_from_dict(TeacherTrainConfig, payload["config"])
+    if teacher_cfg.policy != cfg.teacher.policy:
+        raise ValueError("the config's teacher.policy differs from the checkpoint's; grow_obs.py "
+                         "only adds inputs")
     num_actions = int(payload["num_actions"])
     old_ac, est, ada = build_teacher(old_sizes, num_actions, teacher_cfg.policy,
                                      teacher_cfg.estimator, teacher_cfg.adaptation,
@@ -104,7 +114,7 @@ def grow(payload: dict, cfg: TrainRunConfig) -> tuple[dict, dict[str, tuple[int,
             for key in ("exp_avg", "exp_avg_sq"):
                 if key in moments:
                     moments[key] = grow_columns(moments[key], old_inputs[name],
-                                                new_inputs[name])
+                                                new_inputs[name], fill_mean=key == "exp_avg_sq")
     new_ac.load_state_dict(state)  # every other shape must already fit
     norm = payload["normalizer"]
     if norm is not None:
@@ -114,7 +124,9 @@ def grow(payload: dict, cfg: TrainRunConfig) -> tuple[dict, dict[str, tuple[int,
                 for key in ("mean", "m2"):
                     a = np.asarray(s[key])
                     s[key] = np.concatenate([a, np.full(n_new - n_old, a.mean(), a.dtype)])
-    payload = {**payload, "obs_sizes": new_sizes,
+    runner_state = {k: v for k, v in payload["runner_state"].items()
+                    if k not in ("env_state", "obs")}
+    payload = {**payload, "obs_sizes": new_sizes, "runner_state": runner_state,
                "model": {**payload["model"], "actor_critic": state},
                "config_text": dump_config(cfg),
                "extra": {**payload["extra"], "env_config": dump_config(cfg.env)}}

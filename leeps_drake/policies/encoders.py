@@ -6,7 +6,7 @@
 
 Default sizes follow extreme-parkour (anchor_facts 8b): scan 132 -> 128 -> 64 -> 32 with tanh on
 the latent, privileged encoder 29 -> 64 -> 20. The apex encoder has no anchor; it is a smaller copy
-of the scan encoder because the apex grid is much coarser (27 dots).
+of the scan encoder because the apex grids are much coarser (33 dots: 27 ahead, 6 behind).
 """
 
 from collections.abc import Mapping, Sequence

@@ -131,6 +131,7 @@ def test_leaving_a_tunnel_the_rear_apex_dots_still_see_the_roof():
     np.testing.assert_allclose(apex[behind], 0.3 - 0.2, atol=0.01)
     np.testing.assert_allclose(apex[~behind], 1.0)  # ahead: open sky
 
+
 def test_gap_reads_the_pit():
     slabs = [([-2, -2, FLOOR_Z], [0.5, 2, 0.0]), ([1.1, -2, FLOOR_Z], [3, 2, 0.0])]
     cfg = ScanDotConfig(terrain_max=2.0)
