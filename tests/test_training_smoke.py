@@ -321,3 +321,25 @@ def test_grow_obs_adds_apex_dots_without_changing_the_policy_and_the_run_resumes
     with pytest.raises(SystemExit, match="shrink"):
         grow_obs.main(["--checkpoint", str(run_dir / "last.pt"), "--config", str(SMOKE),
                        "--set", ahead])
+
+
+def test_trace_records_every_state_of_evaluate_s_episodes(smoke_run, tmp_path, capsys):
+    import json
+
+    from leeps_drake.env import END_REASONS
+    from training import trace
+    out = tmp_path / "trace.json"
+    trace.main(["--policy", str(smoke_run / "last.pt"), "--kind", "barrier", "--difficulty",
+                "0.5", "--episodes", "2", "--num-envs", "2", "--out", str(out)])
+    data = json.loads(out.read_text())
+    assert len(data["episodes"]) == 2
+    for e in data["episodes"]:
+        rows = np.array(e["trace"], dtype=float)
+        assert rows.shape[1] == len(data["columns"]) == len(trace.COLUMNS)
+        assert e["ended"] in END_REASONS
+        assert np.all(np.diff(rows[:, 0]) > 0)  # one row per control step, the end included
+        assert any(what == "top" for *_, what in e["boxes"])  # the barrier stands out
+    assert "of 2 succeeded" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="unknown terrain kind 'stairz'"):
+        trace.main(["--policy", str(smoke_run / "last.pt"), "--kind", "stairz",
+                    "--difficulty", "0.5"])
