@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from tests.terrain.test_terrain_seams import foot_after  # noqa: E402
+from tests.terrain.test_terrain_seams import foot_after, foot_world  # noqa: E402
 from leeps_drake.terrain.layout import shingle, slab  # noqa: E402
 
 LENGTH, WIDTH = 8.0, 2.4  # [m] the ground
@@ -78,45 +78,17 @@ def main(argv=None):
 
 
 def penetration_near_an_end() -> None:
-    from pydrake.geometry import Box, Sphere
     from pydrake.math import RigidTransform
-    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-    from pydrake.multibody.tree import SpatialInertia, UnitInertia
-    from pydrake.systems.framework import DiagramBuilder
-
-    from leeps_drake.env_instance import box_hull
-    from tests.terrain.test_terrain_seams import FOOT_RADIUS
     c, s = np.array([1.5, 0.0, -0.5]), np.array([3.0, 2.4, 1.0])
     print("a foot 3 cm into a 3 m ground box, 10 cm from its end (true: depth 0.05 m, up):")
-    for name in ("Box", "Convex hull"):
-        builder = DiagramBuilder()
-        plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.02), builder)
-        if name == "Box":
-            plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(c), Box(*s),
-                                            "ground", _proximity())
-        else:
-            plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(),
-                                            box_hull(c, s, np.eye(3)), "ground", _proximity())
-        foot = plant.AddRigidBody("foot", SpatialInertia(1.0, np.zeros(3),
-                                                         UnitInertia.SolidSphere(FOOT_RADIUS)))
-        plant.RegisterCollisionGeometry(foot, RigidTransform(), Sphere(FOOT_RADIUS), "foot",
-                                        _proximity())
-        plant.Finalize()
-        diagram = builder.Build()
-        context = plant.GetMyMutableContextFromRoot(diagram.CreateDefaultContext())
+    for name, shape in (("Box", "box"), ("Convex hull", "hull")):
+        builder, plant, _, foot, _ = foot_world([(c, s, np.eye(3))], shape)
+        context = plant.GetMyMutableContextFromRoot(builder.Build().CreateDefaultContext())
         plant.SetFreeBodyPose(context, foot, RigidTransform([0.1, 0.0, -0.03]))
         pair = plant.get_geometry_query_input_port().Eval(context).ComputePointPairPenetration()[0]
         n = pair.nhat_BA_W * np.sign(pair.nhat_BA_W[2] or 1.0)  # the sign depends on the order
         print(f"  {name:12s} depth {pair.depth:.3f} m along ({n[0]:+.2f}, {n[1]:+.2f}, "
               f"{n[2]:+.2f})")
-
-
-def _proximity():
-    from pydrake.geometry import AddContactMaterial, ProximityProperties
-    from pydrake.multibody.plant import CoulombFriction
-    props = ProximityProperties()
-    AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
-    return props
 
 
 def joint_kicks() -> None:

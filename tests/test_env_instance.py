@@ -4,7 +4,6 @@ Drake's inspector."""
 import dataclasses
 
 import numpy as np
-import pytest
 
 from leeps_drake.config import SceneConfig
 from leeps_drake.env_instance import PARK_Z, EnvWorld, box_hull, box_keys
@@ -83,10 +82,9 @@ def test_a_box_listed_twice_gets_two_slots_and_both_leave_with_it():
         assert world_boxes(world, 0) == tile_boxes(tile)
 
 
-@pytest.mark.parametrize("kinds", [("stairs", "gap")])
-def test_perception_twins_follow_their_collision_boxes(kinds):
+def test_perception_twins_follow_their_collision_boxes():
     world = EnvWorld(SceneConfig(), [32], depth=DepthCameraConfig())
-    for kind in kinds:
+    for kind in ("stairs", "gap"):
         tile = make_tile(kind, 0.5, np.random.default_rng(1))
         world.set_tile(0, tile)
         assert world_boxes(world, 0, visual=True) == world_boxes(world, 0) == tile_boxes(tile)

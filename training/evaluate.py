@@ -41,10 +41,13 @@ EVAL_SEED = 123  # env seed of the first round of envs
 
 def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
              seed: int = EVAL_SEED, stochastic: bool = False,
-             details: list | None = None) -> dict:
+             details: list | None = None, track=None) -> dict:
     """The first episode of every env counts (envs that fail early would otherwise finish
     more episodes than the ones that run the full 8 s). stochastic: add the policy's Gaussian
-    noise to its mean action. details: if given, receives one dict per episode (EPISODE_FIELDS)."""
+    noise to its mean action. details: if given, receives one dict per episode, made by `track`
+    (a class: track(env) before a round, .before_step(env) before each step, .row(env, i, kind,
+    difficulty, END_REASONS) when env i's first episode ends); by default _EpisodeTrack's
+    EPISODE_FIELDS."""
     import torch
 
     from leeps_drake.env import END_REASONS, LeepsEnv
@@ -63,10 +66,10 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         obs = env.reset()
         finished = np.zeros(n, bool)
         if details is not None:
-            track = _EpisodeTrack(env)
+            tracker = (track or _EpisodeTrack)(env)
         while not finished.all():
             if details is not None:
-                track.before_step(env)
+                tracker.before_step(env)
             with torch.no_grad():
                 a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
                                 estimated_priv=False, adapted_latent=False)
@@ -79,7 +82,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             distance += env.last_distance[first].tolist()
             reasons += [END_REASONS[r] for r in env.last_end_reason[first]]
             if details is not None:
-                details += [track.row(env, i, kind, difficulty, END_REASONS)
+                details += [tracker.row(env, i, kind, difficulty, END_REASONS)
                             for i in np.flatnonzero(first)]
             finished |= done
         round_ += 1

@@ -3,19 +3,18 @@
     python -m training.trace --policy runs/teacher2/teacher.pt --kind tunnel --difficulty 0.44
         [--episodes 16] [--num-envs 8] [--seed 123] [--last 20] [--out trace.json]
 
-The episodes are training/evaluate.py's (the same rounds of --num-envs envs from --seed, the
+training/evaluate.py runs the episodes (the same rounds of --num-envs envs from --seed, the
 deterministic policy, the first episode of each env), so a trace explains a row of its
---episodes-out file. Prints, per episode, how and where it ended and, for the tile, the boxes
-that stand out (raised or overhead, x extent and top or underside); for each failure the last
---last states before its end: time, base position, roll, pitch, horizontal velocity, the feet's
-x and z, their contact force norms and the trunk / leg contact flags (the end state's feet are
-not known: nan). --out writes every state
-of every episode (JSON: one object per episode, "trace" rows in the printed column order).
+--episodes-out file. Prints, per episode, how and where it ended and, for the first tile, the
+boxes that stand out (raised or overhead, x extent and top or underside); for each failure the
+last --last states before its end: time, base position, roll, pitch, horizontal velocity, the
+feet's x and z, their contact force norms and the trunk / leg contact flags (the end state's
+feet are not known: nan). --out writes every state of every episode (JSON: one object per
+episode, "trace" rows in the printed column order).
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -26,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from training.evaluate import EVAL_SEED  # noqa: E402
+from training.evaluate import EVAL_SEED, evaluate  # noqa: E402
 
 COLUMNS = (["t", "x", "y", "z", "roll", "pitch", "vx", "vy"]
            + [f"{leg}_{a}" for leg in ("FL", "FR", "RL", "RR") for a in ("x", "y", "z")]
@@ -48,10 +47,10 @@ def _state_rows(t, q, v, foot_pos, foot_force, body_contact) -> np.ndarray:
 def standout_boxes(tile, ground_tol: float = 0.01) -> list[tuple[float, float, float, str]]:
     """(x0, x1, z, what) of the tile's boxes that rise above the ground (their top) or float
     over it (their underside), merged by equal x extent and z."""
+    from leeps_drake.terrain.heightmap import box_corners
     out = set()
     for c, s, R in zip(tile.box_centers, tile.box_sizes, tile.box_rotations):
-        corners = c + (np.array([[a, b, e] for a in (-.5, .5) for b in (-.5, .5)
-                                 for e in (-.5, .5)]) * s) @ np.asarray(R).T
+        corners = box_corners(c, s, R)
         lo, hi = corners.min(0), corners.max(0)
         if lo[2] > ground_tol:
             out.add((round(lo[0], 2), round(hi[0], 2), round(lo[2], 3), "underside"))
@@ -60,58 +59,46 @@ def standout_boxes(tile, ground_tol: float = 0.01) -> list[tuple[float, float, f
     return sorted(out)
 
 
+class _TraceTrack:
+    """evaluate()'s per-episode tracker for traces: every state of each env's first episode."""
+
+    def __init__(self, env):
+        self.tiles = list(env.tiles)  # drawn at the reset that began the first episodes
+        self.rows: list[list[np.ndarray]] = [[] for _ in range(env.num_envs)]
+
+    def before_step(self, env):
+        now = _state_rows(env.t, env.q_full, env.v_full, env.foot_pos, env.foot_force,
+                          env.body_contact)
+        for rows, r in zip(self.rows, now):
+            rows.append(r)
+
+    def row(self, env, i, kind, difficulty, reasons) -> dict:
+        # The end state; the env has reset since, so its feet are unknown (NaN), and its
+        # contact flags are those of the step that ended it.
+        nq = env.q_full.shape[1]
+        end = env.last_end_state[i:i + 1]
+        last = _state_rows(self.rows[i][-1][0] + env.cfg.control_dt, end[:, :nq], end[:, nq:],
+                           np.full((1, 4, 3), np.nan), np.full((1, 4, 3), np.nan),
+                           env.body_contact[i:i + 1])[0]
+        rows = np.array(self.rows[i] + [last]).round(4).tolist()
+        return {"kind": kind, "difficulty": difficulty, "success": bool(env.last_success[i]),
+                "ended": reasons[env.last_end_reason[i]], "boxes": standout_boxes(self.tiles[i]),
+                "trace": [[None if np.isnan(x) else x for x in r] for r in rows]}
+
+
 def trace(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: int,
           seed: int = EVAL_SEED) -> list[dict]:
-    import torch
-
-    from leeps_drake.env import END_REASONS, LeepsEnv
-    cur = dataclasses.replace(checkpoint.env_config.curriculum, kinds=[kind],
-                              eval_difficulty=difficulty, tile_refresh_episodes=1,
-                              kind_weights={})
-    teacher = checkpoint.teacher
-    out, round_ = [], 0
-    while len(out) < episodes:
-        n = min(num_envs, episodes - len(out))
-        cfg = dataclasses.replace(checkpoint.env_config, num_envs=n, seed=seed + round_,
-                                  curriculum=cur)
-        env = LeepsEnv(cfg)
-        obs = env.reset()
-        tiles = list(env.tiles)
-        rows: list[list[np.ndarray]] = [[] for _ in range(n)]
-        finished = np.zeros(n, bool)
-        while not finished.all():
-            now = _state_rows(env.t, env.q_full, env.v_full, env.foot_pos, env.foot_force,
-                              env.body_contact)
-            for i in np.flatnonzero(~finished):
-                rows[i].append(now[i])
-            with torch.no_grad():
-                a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                                estimated_priv=False, adapted_latent=False)
-            obs, _, done, _ = env.step(a.numpy())
-            nq = env.q_full.shape[1]
-            for i in np.flatnonzero(done & ~finished):
-                # The end state; the env has reset since, so its feet are unknown (NaN), and its
-                # contact flags are those of the step that ended it.
-                end = env.last_end_state[i:i + 1]
-                rows[i].append(_state_rows(rows[i][-1][0] + cfg.control_dt, end[:, :nq],
-                                           end[:, nq:], np.full((1, 4, 3), np.nan),
-                                           np.full((1, 4, 3), np.nan),
-                                           env.body_contact[i:i + 1])[0])
-                out.append({"round": round_, "env": int(i), "kind": kind,
-                            "difficulty": difficulty, "success": bool(env.last_success[i]),
-                            "ended": END_REASONS[env.last_end_reason[i]],
-                            "boxes": standout_boxes(tiles[i]),
-                            "trace": [[None if np.isnan(x) else x for x in r]
-                                      for r in np.array(rows[i]).round(4).tolist()]})
-            finished |= done
-        round_ += 1
-    return out[:episodes]
+    """evaluate()'s episodes, each with its trace."""
+    out: list[dict] = []
+    evaluate(checkpoint, kind, difficulty, episodes, num_envs, seed=seed, details=out,
+             track=_TraceTrack)
+    return out
 
 
 def _print(episodes: list[dict], last: int) -> None:
-    for e in episodes:
+    for k, e in enumerate(episodes):
         tr = np.array(e["trace"], dtype=float)
-        print(f"round {e['round']} env {e['env']}: {'success' if e['success'] else 'FAILED'}, "
+        print(f"episode {k}: {'success' if e['success'] else 'FAILED'}, "
               f"ended {e['ended']} at t {tr[-1, 0]:.2f} s, x {tr[-1, 1]:.2f} m, z {tr[-1, 3]:.2f}")
     tile = episodes[0]["boxes"] if episodes else []
     print("\nboxes that stand out on the first tile (x0, x1, z, what):",
@@ -119,10 +106,10 @@ def _print(episodes: list[dict], last: int) -> None:
     head = (f"{'t':>5} {'x':>5} {'y':>6} {'z':>5} {'roll':>5} {'pitch':>5} {'vx':>5} "
             f"{'vy':>5} | feet x FL FR RL RR    | feet z                 | force N"
             f"             | trunk legs")
-    for e in episodes:
+    for k, e in enumerate(episodes):
         if e["success"]:
             continue
-        print(f"\nround {e['round']} env {e['env']} ({e['ended']}), its last {last} states:")
+        print(f"\nepisode {k} ({e['ended']}), its last {last} states:")
         print(head)
         for r in np.array(e["trace"], dtype=float)[-last:]:
             feet = r[8:20].reshape(4, 3)

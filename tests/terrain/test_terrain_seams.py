@@ -22,21 +22,21 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from leeps_drake.env_instance import box_hull
+from leeps_drake.robot import FOOT_RADIUS
 from leeps_drake.terrain.generators import make_tile
 from leeps_drake.terrain.heightmap import FLOOR_Z
 from leeps_drake.terrain.layout import LAYOUT
 
-FOOT_RADIUS = 0.02  # [m] about the A1's foot
 SINK = 0.03  # [m] below the tread, as the trapped feet of the stairs evaluation
 LIFT = 15.0  # [N] upward, after the push
 
 
-def foot_after(boxes, start, phases, shape: str = "box", velocity=(0.0, 0.0, 0.0)):
-    """Final position of a foot sphere started at `start` among `boxes` ((centre, size, R)
-    triples), SAP at dt 0.02, gravity on, under `phases`: (seconds, force (3,) [N]) in turn.
+def foot_world(boxes, shape: str = "box"):
+    """A foot sphere (1 kg, a free body) among anchored `boxes` ((centre, size, R) triples), SAP
+    at dt 0.02: (builder, plant, scene_graph, foot, the boxes' geometry ids), plant finalized.
     shape: "box" (Box geometry) or "hull" (box_hull, as the env's pools)."""
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
         time_step=0.02, discrete_contact_approximation="sap"), builder)
 
     def proximity():
@@ -44,19 +44,28 @@ def foot_after(boxes, start, phases, shape: str = "box", velocity=(0.0, 0.0, 0.0
         AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
         return props
 
+    ids = []
     for k, (c, s, R) in enumerate(boxes):
         if shape == "box":
-            plant.RegisterCollisionGeometry(plant.world_body(),
-                                            RigidTransform(RotationMatrix(R), c), Box(*s),
-                                            f"box{k}", proximity())
+            ids.append(plant.RegisterCollisionGeometry(
+                plant.world_body(), RigidTransform(RotationMatrix(R), c), Box(*s), f"box{k}",
+                proximity()))
         else:
-            plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(),
-                                            box_hull(c, s, R), f"box{k}", proximity())
+            ids.append(plant.RegisterCollisionGeometry(
+                plant.world_body(), RigidTransform(), box_hull(c, s, R), f"box{k}", proximity()))
     foot = plant.AddRigidBody("foot", SpatialInertia(1.0, np.zeros(3),
                                                      UnitInertia.SolidSphere(FOOT_RADIUS)))
     plant.RegisterCollisionGeometry(foot, RigidTransform(), Sphere(FOOT_RADIUS), "foot",
                                     proximity())
     plant.Finalize()
+    return builder, plant, scene_graph, foot, ids
+
+
+def foot_after(boxes, start, phases, shape: str = "box", velocity=(0.0, 0.0, 0.0)):
+    """Final position of a foot sphere started at `start` among `boxes` ((centre, size, R)
+    triples), SAP at dt 0.02, gravity on, under `phases`: (seconds, force (3,) [N]) in turn.
+    shape: "box" (Box geometry) or "hull" (box_hull, as the env's pools)."""
+    builder, plant, _, foot, _ = foot_world(boxes, shape)
     sim = Simulator(builder.Build())
     context = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
     plant.SetFreeBodyPose(context, foot, RigidTransform(np.asarray(start, float)))
@@ -147,16 +156,8 @@ def test_change_shape_does_not_move_a_shape():
     """Why the env pours its tiles as Convex hulls, not Boxes (Drake 1.51): SceneGraph's
     ChangeShape takes a new pose X_FG but contact queries keep the old one. If this starts to
     fail, Drake moves shapes and the env can use exact Boxes."""
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.02), builder)
-    props = ProximityProperties()
-    AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
-    box = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -5.0]),
-                                          Box(1.0, 1.0, 1.0), "box", props)
-    foot = plant.AddRigidBody("foot", SpatialInertia(1.0, np.zeros(3),
-                                                     UnitInertia.SolidSphere(FOOT_RADIUS)))
-    plant.RegisterCollisionGeometry(foot, RigidTransform(), Sphere(FOOT_RADIUS), "foot", props)
-    plant.Finalize()
+    builder, plant, scene_graph, foot, (box,) = foot_world(
+        [(np.array([0.0, 0.0, -5.0]), np.ones(3), np.eye(3))])
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     sg_context = scene_graph.GetMyMutableContextFromRoot(context)
