@@ -80,7 +80,7 @@ class LeepsEnv:
             config.curriculum.max_init_level,
             np.random.default_rng([config.seed, int(self.env_ids[0]), 1]), num_envs=n,
             thresholds=CurriculumThresholds(promote_failed=config.curriculum.promote_failed),
-            weights=config.curriculum.weights())
+            weights=config.curriculum.weights(), level_jitter=config.curriculum.level_jitter)
         # Each pool sized up front for its env's kind: a pool that grows rebuilds the world, and
         # the rebuilt worlds' memory stayed with the process (benchmarks/env_speed.py, 16 flat
         # envs: +26.5 MB per env grown from 16 boxes to 32, +7.9 MB built with 32).
@@ -406,14 +406,14 @@ class LeepsEnv:
         cfg, rc, rng = self.cfg, self.cfg.randomization, self.rng
         for i in ids:
             inst = self.instances[i]
-            kind, difficulty = self.curriculum.assignment(i)
+            kind = self.curriculum.kind_of(i)
             level = self.curriculum.levels[i]
-            if cfg.curriculum.eval_difficulty >= 0:
-                difficulty = cfg.curriculum.eval_difficulty
             refresh = (self.tiles[i] is None or self.tiles[i].kind != kind
                        or self._tile_level[i] != level
                        or self._episodes_on_tile[i] >= cfg.curriculum.tile_refresh_episodes)
             if refresh:
+                difficulty = (cfg.curriculum.eval_difficulty if cfg.curriculum.eval_difficulty >= 0
+                              else self.curriculum.tile_difficulty(i))
                 tile = make_tile(kind, difficulty, rng)
                 if tile.num_boxes > inst.pool_size:
                     inst = self._grow_pool(i, tile.num_boxes)

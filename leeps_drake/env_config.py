@@ -58,6 +58,9 @@ class CurriculumConfig:
     num_levels: int = 10
     max_init_level: int = 0  # paper: robots start at the easiest level
     tile_refresh_episodes: int = 4  # new random tile every k episodes (or on a level change)
+    # Width [levels] of the band around each level that a new tile's difficulty is drawn from
+    # (terrain/curriculum.py); 0: the level's own difficulty. Not applied at eval_difficulty.
+    level_jitter: float = 0.0
     # Share of the envs per kind, relative (kind -> weight; a kind not named weighs 1; a named
     # kind not in `kinds` has no effect). Empty or all equal: equal blocks. Each worker process
     # splits its own envs this way (and gives every weighted kind at least one).
@@ -77,6 +80,9 @@ class CurriculumConfig:
                              f"known: {', '.join(GENERATORS)}")
         if not self.kinds:
             raise ValueError("curriculum.kinds is empty")
+        if not 0.0 <= float(self.level_jitter) < float("inf"):
+            raise ValueError(f"curriculum.level_jitter must be finite and >= 0, got "
+                             f"{self.level_jitter!r}")
         # A known kind that the curriculum does not use may keep a weight (YAML overrides merge
         # maps, so a run narrowed to fewer kinds cannot drop it); an unknown one is a typo.
         stray = [k for k in self.kind_weights if k not in GENERATORS]

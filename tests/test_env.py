@@ -253,6 +253,26 @@ def test_traversal_past_60_percent_promotes_the_terrain_level():
     assert env.tiles[2].difficulty == 0.0
 
 
+def test_level_jitter_draws_each_new_tile_near_its_level_and_not_at_eval_difficulty():
+    cfg = dataclasses.replace(small_config(num_envs=2), curriculum=CurriculumConfig(
+        kinds=["barrier"], level_jitter=1.0, tile_refresh_episodes=1))
+    env = LeepsEnv(cfg)
+    env.curriculum.levels[:] = 3
+    seen = []
+    for _ in range(6):
+        env.reset()
+        seen += [t.difficulty for t in env.tiles]
+    seen = np.array(seen)
+    assert np.all(np.abs(seen - 3 / 9) <= 0.5 / 9 + 1e-12) and len(np.unique(seen)) == len(seen)
+    fixed = dataclasses.replace(cfg, curriculum=dataclasses.replace(cfg.curriculum,
+                                                                    eval_difficulty=0.25))
+    env = LeepsEnv(fixed)
+    env.reset()
+    assert [t.difficulty for t in env.tiles] == [0.25, 0.25]
+    with pytest.raises(ValueError, match="curriculum.level_jitter"):
+        dataclasses.replace(cfg.curriculum, level_jitter=float("nan")).validate()
+
+
 def test_a_fall_past_60_percent_demotes_when_failures_do_not_promote():
     for promote_failed, level in ((True, 3), (False, 1)):
         cfg = dataclasses.replace(small_config(), curriculum=CurriculumConfig(

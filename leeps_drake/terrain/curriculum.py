@@ -15,6 +15,12 @@ and moves between levels at each reset:
 * levels clamp at 0; a robot promoted past the top level goes to a uniformly random level
   (legged_gym's rule, which keeps the top level from absorbing every robot).
 
+``level_jitter`` (default 0) spreads the tiles of a level: `tile_difficulty` draws a new tile's
+difficulty uniformly from a band ``level_jitter`` levels wide centred on the level's own (clipped
+to [0, 1]), as extreme-parkour draws its hurdle heights from a range at each difficulty. With a
+jitter of 1 the bands of adjacent levels touch, so a kind whose critical dimension moves far per
+level (the barrier: 7.8 cm) trains on every height between them, not on 0.178 m and 0.256 m only.
+
 ``weights`` (one per kind, default equal) sizes the blocks: a kind gets a share of the envs in
 proportion to its weight (largest remainders; every kind with a weight > 0 gets at least one env
 when there are enough envs).
@@ -45,7 +51,9 @@ class TerrainCurriculum:
     def __init__(self, kinds: Sequence[str], num_levels: int, max_init_level: int,
                  rng: np.random.Generator, *, num_envs: int,
                  thresholds: CurriculumThresholds = CurriculumThresholds(),
-                 weights: Sequence[float] | None = None):
+                 weights: Sequence[float] | None = None, level_jitter: float = 0.0):
+        if not 0.0 <= level_jitter < float("inf"):
+            raise ValueError(f"level_jitter must be finite and >= 0, got {level_jitter!r}")
         if len(kinds) == 0 or num_levels < 1 or num_envs < 1:
             raise ValueError("need at least one kind, one level and one env")
         if not 0 <= max_init_level < num_levels:
@@ -54,6 +62,7 @@ class TerrainCurriculum:
         self.kinds = tuple(kinds)
         self.num_levels = int(num_levels)
         self.thresholds = thresholds
+        self.level_jitter = float(level_jitter)
         self._rng = rng
         # Blocks of envs per kind, as legged_gym's terrain columns.
         self.kind_index = kind_blocks(num_envs, len(self.kinds), weights)
@@ -73,6 +82,14 @@ class TerrainCurriculum:
     def assignment(self, env_id: int) -> tuple[str, float]:
         """(kind, difficulty) for the env's next tile."""
         return self.kind_of(env_id), float(self.difficulty(self.levels[env_id]))
+
+    def tile_difficulty(self, env_id: int) -> float:
+        """Difficulty of a new tile for the env: its level's, or with `level_jitter` > 0 a draw
+        (from this curriculum's rng, so resumes repeat it) from the band around it."""
+        level = float(self.levels[env_id])
+        if self.level_jitter > 0.0:
+            level += self.level_jitter * (self._rng.random() - 0.5)
+        return float(np.clip(self.difficulty(level), 0.0, 1.0))
 
     def update(self, env_ids, traversed_fraction, failed) -> None:
         """Moves the levels of ``env_ids`` after their episodes (arrays of equal length).

@@ -105,6 +105,7 @@ env:
     num_levels: 10
     max_init_level: 0
     tile_refresh_episodes: 4
+    level_jitter: 1.0
     kind_weights:
       flat: 0.5
       stairs: 2.0

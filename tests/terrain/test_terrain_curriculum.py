@@ -115,6 +115,27 @@ def test_load_state_dict_rejects_a_different_grid():
 def test_bad_constructor_arguments():
     with pytest.raises(ValueError, match="max_init_level"):
         curriculum(num_levels=3, max_init_level=3)
+    with pytest.raises(ValueError, match="level_jitter"):
+        TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=6, level_jitter=-0.5)
+
+
+def test_level_jitter_spreads_tile_difficulties_over_a_band_around_the_level():
+    c = curriculum()
+    c.levels[:] = 4
+    assert c.tile_difficulty(0) == c.difficulty(4)  # no jitter: the level's own, no draw
+    jittered = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=6,
+                                 level_jitter=1.0)
+    jittered.levels[:] = [4, 4, 4, 0, 9, 9]
+    d = np.array([[jittered.tile_difficulty(i) for i in range(6)] for _ in range(400)])
+    assert np.all((d[:, :3] >= 3.5 / 9) & (d[:, :3] <= 4.5 / 9))  # the band, one level wide
+    assert d[:, :3].std() > 0.025 and abs(d[:, :3].mean() - 4 / 9) < 0.005  # spread, centred
+    assert d[:, 3].min() == 0.0 and d[:, 3].max() <= 0.5 / 9  # clipped at the ends
+    assert d[:, 4:].max() == 1.0 and d[:, 4:].min() >= 8.5 / 9
+    # The draws come from the curriculum's rng: a state_dict round trip repeats them.
+    state = jittered.state_dict()
+    first = [jittered.tile_difficulty(0) for _ in range(5)]
+    jittered.load_state_dict(state)
+    assert [jittered.tile_difficulty(0) for _ in range(5)] == first
 
 
 def test_traversed_fraction_projects_on_the_start_target_line():

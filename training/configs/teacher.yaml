@@ -94,6 +94,13 @@ env:
     # them was a promotion, and the stairs level (5.8 mean) sat above the skill (training
     # success at its level 0.23).
     promote_failed: false
+    # From runs/teacher2 iteration 43243 each new tile's difficulty is drawn from a band one
+    # level wide around its level (terrain/curriculum.py; 0 before: the level's own). Why: the
+    # barrier moves 7.8 cm per level (0.178 m at level 1, 0.256 m at level 2) and its mean level
+    # sat at 0.8-1.2 over iterations 34704-42915; at 42960 (16 episodes) level 1 succeeded 0.88
+    # and level 2 0.12 (14 of 16 ran into the wall at 1.6-2.2 m/s with the front feet below its
+    # top). With the band a robot at level 1 or 2 also meets every height between the two.
+    level_jitter: 1.0
 teacher:
   runner:
     save_every: 20
