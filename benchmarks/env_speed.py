@@ -19,9 +19,13 @@ is fixed once and rewritten each control step with a fresh GetMutableData().set_
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
 either. All are measured in this run, interleaved, after a warm-up; medians over repeats.
 
-Goals: env >= 0.85x bare per core; 2 processes >= 1.8x bare (one core). Printed beside them: the
-machine's own 2-core scaling on a pure-Python busy loop (1 vs 2 processes, >= 1 s each), the
-ceiling for the second ratio. RSS per env (goal <= 20 MB): process RSS before/after building and
+Goals: env >= 0.85x bare per core; 2 processes >= 1.8x bare (one core). Printed beside them, the
+ceilings for the second ratio: the machine's own 2-core scaling on a pure-Python busy loop (1 vs
+2 processes, >= 1 s each), and on Drake's own work: the n bare plants split over 2 processes
+that step together (as the chunks rows do) against the same n in one process.
+"each alone": the env and the bare plant again, each in a fresh process holding nothing else (a
+training worker holds only its envs; in the table above they share one process with the n bare
+plants and the others, stepped in turn), run one after another, bare first and last. RSS per env (goal <= 20 MB): process RSS before/after building and
 resetting N envs, in a fresh process. --quick runs tiny counts as a smoke check; its figures
 mean nothing.
 """
@@ -160,17 +164,56 @@ def _rss_child(conn, config: EnvConfig) -> None:
     conn.close()
 
 
-def _chunk_child(config: EnvConfig, env_ids, steps: int, warmup: int, repeats: int,
-                 amplitude: float, barrier, out) -> None:
-    env = LeepsEnv(config, env_ids=env_ids)
-    env.reset()
-    step = env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
+def _run_together(step, steps: int, warmup: int, repeats: int, barrier, out) -> None:
+    """In a child: warm up, then `repeats` timed chunks, each started with the other child."""
     timed(step, warmup)
     walls = []
     for _ in range(repeats):
         barrier.wait()
         walls.append(timed(step, steps))
     out.put(walls)
+
+
+def _chunk_child(config: EnvConfig, env_ids, steps: int, warmup: int, repeats: int,
+                 amplitude: float, barrier, out) -> None:
+    env = LeepsEnv(config, env_ids=env_ids)
+    env.reset()
+    step = env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
+    _run_together(step, steps, warmup, repeats, barrier, out)
+
+
+def _bare_chunk_child(config: EnvConfig, kind: str, seeds, steps: int, warmup: int,
+                      repeats: int, amplitude: float, barrier, out) -> None:
+    plants = [BarePlant(config, kind, seed=int(k), amplitude=amplitude) for k in seeds]
+
+    def step():
+        for p in plants:
+            p.step()
+    _run_together(step, steps, warmup, repeats, barrier, out)
+
+
+def _two_processes(ctx, target, args_of, count: int, steps: int) -> float:
+    """Median steps/s of `count` envs or plants over 2 children target(*args_of(k), barrier,
+    out), k = 0, 1, whose timed chunks start together; each chunk waits for the slower."""
+    barrier, out = ctx.Barrier(2), ctx.Queue()
+    ps = [ctx.Process(target=target, args=(*args_of(k), barrier, out)) for k in range(2)]
+    for p in ps:
+        p.start()
+    walls = np.max([out.get() for _ in ps], axis=0)
+    for p in ps:
+        p.join()
+    return float(np.median(count * steps / walls))
+
+
+def bare_two_process(ctx, config: EnvConfig, kind: str, n: int, steps: int, warmup: int,
+                     repeats: int, amplitude: float) -> float:
+    """Median steps/s of n bare plants split over 2 processes, each stepping its n/2 in turn,
+    started together as chunked_two_process does: Drake's own 2-process scaling on this
+    machine, the workload's ceiling for the 2-process rows (the busy loop is pure Python)."""
+    half = n // 2
+    return _two_processes(ctx, _bare_chunk_child, lambda k: (
+        config, kind, range(k * half, (k + 1) * half), steps, warmup, repeats, amplitude),
+        2 * half, steps)
 
 
 def chunked_two_process(ctx, config: EnvConfig, steps: int, warmup: int, repeats: int,
@@ -180,16 +223,42 @@ def chunked_two_process(ctx, config: EnvConfig, steps: int, warmup: int, repeats
     repeat starts both together and waits for the slower."""
     half = config.num_envs // 2
     cfg = dataclasses.replace(config, num_envs=half)
-    barrier, out = ctx.Barrier(2), ctx.Queue()
-    ps = [ctx.Process(target=_chunk_child, args=(cfg, np.arange(k * half, (k + 1) * half),
-                                                 steps, warmup, repeats, amplitude, barrier,
-                                                 out)) for k in range(2)]
-    for p in ps:
+    return _two_processes(ctx, _chunk_child, lambda k: (
+        cfg, np.arange(k * half, (k + 1) * half), steps, warmup, repeats, amplitude),
+        2 * half, steps)
+
+
+def _alone_child(config: EnvConfig, kind: str, what: str, steps: int, warmup: int,
+                 amplitude: float, out) -> None:
+    if what == "bare":
+        step, count = BarePlant(config, kind, amplitude=amplitude).step, 1
+    else:
+        env = LeepsEnv(config)
+        env.reset()
+        step, count = env_stepper(env, config.num_envs, amplitude=amplitude), config.num_envs
+    timed(step, warmup)
+    out.put(count * steps / timed(step, steps))
+
+
+def alone_rates(ctx, config: EnvConfig, kind: str, steps: int, warmup: int, repeats: int,
+                amplitude: float) -> tuple[list[float], list[float]]:
+    """(bare plant rates, env rates): each measured in a fresh process that holds nothing
+    else (as a training worker holds only its envs), in turn bare, env, bare, ..., bare: every
+    env run has a bare run just before and after it."""
+    out = ctx.Queue()
+
+    def run(what):
+        p = ctx.Process(target=_alone_child, args=(config, kind, what, steps, warmup,
+                                                   amplitude, out))
         p.start()
-    walls = np.max([out.get() for _ in ps], axis=0)
-    for p in ps:
+        rate = out.get()
         p.join()
-    return float(np.median(2 * half * steps / walls))
+        return rate
+    bare, env = [run("bare")], []
+    for _ in range(repeats):
+        env.append(run("env"))
+        bare.append(run("bare"))
+    return bare, env
 
 
 def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
@@ -267,6 +336,10 @@ def main():
         after = np.median([args.steps / timed(bare.step, args.steps)
                            for _ in range(args.repeats)])
         paired[("chunks", n, 2)] = med[("chunks", n, 2)] / after
+        med[("bareN", n, 2)] = bare_two_process(ctx, base, args.kind, n, args.steps, warmup,
+                                                args.repeats, amp)
+    alone = {n: alone_rates(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.steps,
+                            warmup, args.repeats, amp) for n in args.envs}
     bare_rate = med[("bare", 1, 1)]
     busy_one, busy_scaling = busy_loop_scaling(ctx, args.busy_seconds)
 
@@ -279,15 +352,27 @@ def main():
         if name in ("bare", "bareN", "uncut"):
             continue
         goal = ">= 0.85 (per core)" if procs == 1 else (
-            f">= 1.8 (busy-loop ceiling here {busy_scaling:.2f})")
+            f">= 1.8 (ceilings here: busy loop {busy_scaling:.2f}, bare plants "
+            f"{med[('bareN', n, 2)] / med[('bareN', n, 1)]:.2f})")
         how = {"env": "lockstep" if procs == 2 else "", "chunks": "chunks"}[name]
         print(f"{n:5d} {procs:5d} {how:>8} {rate:12.0f} {rate / procs:9.0f} "
               f"{rate / bare_rate:7.2f} {paired[(name, n, procs)]:7.2f} "
               f"{rate / med[('bareN', n, 1)]:9.2f} {rate / med[('env', n, 1)]:8.2f}  {goal}")
+    for n, (b, e) in alone.items():
+        b, e = np.array(b), np.array(e)
+        pairs = e / (0.5 * (b[:-1] + b[1:]))
+        print(f"each alone in a fresh process, in turn: {n} envs {np.median(e):.0f} env-steps/s "
+              f"(runs {', '.join(f'{x:.0f}' for x in e)}), bare plant {np.median(b):.0f} "
+              f"steps/s (runs {', '.join(f'{x:.0f}' for x in b)}): env / mean of the bare runs "
+              f"before and after it {', '.join(f'{x:.2f}' for x in pairs)}, median "
+              f"{np.median(pairs):.2f}  (goal >= 0.85 per core)")
     for n in args.envs:
-        r = med[("bareN", n, 1)]
+        r, r2 = med[("bareN", n, 1)], med[("bareN", n, 2)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "
               f"bare plant): the cost of {n} Drake worlds in turn")
+        print(f"bare plant x {n} over 2 processes: {r2:8.0f} steps/s ({r2 / r:.2f}x the same "
+              f"{n} in one process, {r2 / bare_rate:.2f}x one bare plant): Drake's own "
+              f"2-process scaling here")
     print(f"busy loop: 1 process {busy_one:.2f} s; 2 processes give {busy_scaling:.2f}x the "
           f"throughput")
     n_rss = max(args.envs)
