@@ -13,6 +13,7 @@ The estimator regresses the privileged group from the history with MSE, one step
 minibatch on its own optimizer, as EP does.
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,6 +72,10 @@ class PPOConfig:
     # rsl_rl's symmetry ("mirror") loss: the mean action in the left-right mirrored state should
     # be the mirrored mean action. Needs an env with a mirror (interface.BatchedEnv).
     mirror_loss_coef: float = 0.0
+    # (0, 1]: the mirror loss on this share of each minibatch (its first rows: the minibatches
+    # are random, so a random subset), an unbiased estimate of the whole minibatch's at a share of
+    # the cost (on the teacher config the mirror loss was 31% of the update's time at 1).
+    mirror_loss_fraction: float = 1.0
     normalize_advantages: bool = True  # over the whole rollout (rsl_rl v1)
     estimator_learning_rate: float = 1e-4  # Adam, EP
     # Act on the estimator's x^p_t instead of the true one during rollouts (EP's
@@ -160,6 +165,9 @@ class PPO:
                                  f"{tuple(self.action_bounds.shape)}")
         if cfg.mirror_loss_coef < 0:
             raise ValueError(f"ppo.mirror_loss_coef must be >= 0, got {cfg.mirror_loss_coef}")
+        if not 0.0 < cfg.mirror_loss_fraction <= 1.0:
+            raise ValueError(f"ppo.mirror_loss_fraction must lie in (0, 1], got "
+                             f"{cfg.mirror_loss_fraction}")
         self.mirror = None
         if cfg.mirror_loss_coef > 0:
             if mirror is None or obs_sizes is None:
@@ -260,7 +268,9 @@ class PPO:
                 loss = loss + cfg.bounds_loss_coef * bounds
                 metrics["bounds_loss"] = bounds.item()
             if self.mirror is not None:
-                mirrored = self.mirror_loss(batch.obs, None if batch.overrides else ev.mean)
+                k = math.ceil(cfg.mirror_loss_fraction * len(ev.mean))
+                mirrored = self.mirror_loss({g: o[:k] for g, o in batch.obs.items()},
+                                            None if batch.overrides else ev.mean[:k])
                 loss = loss + cfg.mirror_loss_coef * mirrored
                 metrics["mirror_loss"] = mirrored.item()
             if cfg.roa.enabled:

@@ -207,6 +207,7 @@ teacher:
     max_grad_norm: 1.0
     bounds_loss_coef: 0.01
     mirror_loss_coef: 0.01
+    mirror_loss_fraction: 0.25
     normalize_advantages: true
     estimator_learning_rate: 0.0001
     use_estimated_priv: false

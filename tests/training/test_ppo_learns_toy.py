@@ -72,17 +72,20 @@ def test_mirror_loss_makes_the_policy_mirror_symmetric(tmp_path):
     """The toy task is symmetric under y -> -y. Over 10 iterations the policy trained with a
     large mirror-loss coefficient ends far more symmetric than one trained with a negligible
     one (the loss is logged either way; the runner takes the mirror from the env)."""
-    def final_mirror_loss(coef, run_dir):
+    def final_mirror_loss(coef, run_dir, fraction=1.0):
         env_cfg = ToyEnvConfig(num_envs=16, seed=3)
         env = ToyPointMassEnv(env_cfg)
         flip = (np.arange(2), np.array([1.0, -1.0]))
         env.mirror = {"proprio": (np.arange(4), np.array([1.0, -1.0, 1.0, -1.0])),
                       "priv": flip, "actions": flip}
         cfg = toy_teacher_config(env_cfg, seed=3, num_steps_per_env=8)
-        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, mirror_loss_coef=coef))
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(
+            cfg.ppo, mirror_loss_coef=coef, mirror_loss_fraction=fraction))
         OnPolicyRunner(env, cfg, run_dir).learn(10)
         rows = list(csv.DictReader((run_dir / "progress.csv").open()))
         return np.mean([float(r["Loss/mirror_loss"]) for r in rows[-3:]])
 
     free = final_mirror_loss(1e-9, tmp_path / "free")
     assert final_mirror_loss(10.0, tmp_path / "mirrored") < 0.3 * free
+    # On a quarter of each minibatch (ppo.mirror_loss_fraction) it still does.
+    assert final_mirror_loss(10.0, tmp_path / "quarter", fraction=0.25) < 0.3 * free

@@ -1,4 +1,6 @@
 """Pure PPO / ROA rules on hand-built inputs."""
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -151,6 +153,9 @@ def test_mirror_loss_needs_a_mirror_of_every_actor_group():
         PPO(ac, cfg, mirror={k: v for k, v in spec.items() if k != "priv"}, obs_sizes=sizes)
     with pytest.raises(ValueError, match="mirror of 'priv' does not undo itself"):
         PPO(ac, cfg, mirror=dict(spec, priv=(np.array([1, 0]), np.array([1.0, -1.0]))),
+            obs_sizes=sizes)
+    with pytest.raises(ValueError, match="ppo.mirror_loss_fraction must lie in"):
+        PPO(ac, dataclasses.replace(cfg, mirror_loss_fraction=0.0), mirror=spec,
             obs_sizes=sizes)
     ppo = PPO(ac, cfg, mirror=spec, obs_sizes=sizes)
     obs = {"proprio": torch.randn(16, 4), "priv": torch.randn(16, 2)}

@@ -175,6 +175,11 @@ teacher:
     # 3.1, -0.12 and 6.9 at 31691) and d = 0.5 (32 episodes) gave rough 0.91, slope 0.84,
     # stairs 0.72 (31691: 0.91, 0.84, 0.69).
     mirror_loss_coef: 0.01
+    # From runs/teacher2 iteration 43571 on a random quarter of each minibatch (1 before): on
+    # the teacher config the mirror loss took 0.11 s of the 0.36 s update (benchmarks/
+    # ppo_update.py's setup, 2 threads, training paused: 0.36 s with it, 0.25 s without, 0.30 s
+    # on a quarter), and the update is ~31% of the run's wall time.
+    mirror_loss_fraction: 0.25
 iterations: 100000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
