@@ -1,13 +1,15 @@
 """The figures a training run is judged by, read from its progress.csv.
 
     python -m training.report RUN_DIR [--since ITERATION] [--until ITERATION] [--window 50]
+        [--level-window 500]
 
 Prints samples, learn() wall time (restarts excluded), samples/s, the share of wall time in
 collection (simulation + policy inference in the workers) against the PPO update, and per
 terrain kind: the best and latest trailing mean of the training success rate (episodes that end
 within the success radius of their target, at the env's own curriculum level), the wall time and
-samples at which that mean first reached 0.5, 0.8 and 0.9, and the mean and highest curriculum
-level.
+samples at which that mean first reached 0.5, 0.8 and 0.9, the mean and highest curriculum
+level, and the mean level over the span's first and last `level_window` iterations (is it
+rising?).
 Success here is measured under the training curriculum; training/evaluate.py measures it at a
 fixed difficulty.
 """
@@ -55,7 +57,13 @@ def _end_to_end(cols) -> list[str]:
             f"{samples / wall:.0f} samples/s (learn() was {learn / wall:.0%} of it)"]
 
 
-def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = None) -> str:
+def _mean_or_dash(values) -> str:
+    finite = np.asarray(values)[np.isfinite(values)]
+    return f"{finite.mean():.1f}" if len(finite) else "--"
+
+
+def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = None,
+           level_window: int = 500) -> str:
     """The figures of iterations since..until (both counted; until None: to the end)."""
     cols = {k: np.asarray(v) for k, v in read_progress(run_dir / "progress.csv").items()}
     keep = cols["iteration"] >= since
@@ -90,8 +98,9 @@ def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = 
           if paused.any() else []),
         f"success = trailing mean over {window} iterations with episodes of that kind",
         "| kind | best success | latest | first >= 0.5 | first >= 0.8 | first >= 0.9 "
-        "| mean level (latest) | highest mean level | highest level |",
-        "|---|---|---|---|---|---|---|---|---|"]
+        f"| mean level (latest) | highest mean level | highest level "
+        f"| mean level, first -> last {level_window} iterations |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
     kinds = sorted(k.split("/")[-1] for k in cols if k.startswith("Episode/success/"))
 
     def at(i):
@@ -112,7 +121,8 @@ def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = 
             f"{at(first_reaching(sm, 0.8))} | {at(first_reaching(sm, 0.9))} | "
             f"{(lm[-1] if finite.any() else math.nan):.1f} | "
             f"{(np.nanmax(lm) if finite.any() else math.nan):.1f} | "
-            f"{(int(np.nanmax(top)) if np.isfinite(top).any() else '--')} |")
+            f"{(int(np.nanmax(top)) if np.isfinite(top).any() else '--')} | "
+            f"{_mean_or_dash(level[:level_window])} -> {_mean_or_dash(level[-level_window:])} |")
     return "\n".join(lines)
 
 
@@ -122,11 +132,15 @@ def main(argv=None):
     ap.add_argument("--since", type=int, default=0, help="first iteration counted")
     ap.add_argument("--until", type=int, default=None, help="last iteration counted")
     ap.add_argument("--window", type=int, default=50)
+    ap.add_argument("--level-window", type=int, default=500,
+                    help="iterations at each end of the span whose mean level is compared")
     args = ap.parse_args(argv)
+    if args.window < 1 or args.level_window < 1:
+        raise SystemExit("report: error: --window and --level-window must be >= 1")
     if not (args.run_dir / "progress.csv").is_file():
         raise SystemExit(f"report: error: no progress.csv in {args.run_dir}")
     try:
-        print(report(args.run_dir, args.since, args.window, args.until))
+        print(report(args.run_dir, args.since, args.window, args.until, args.level_window))
     except ValueError as e:
         raise SystemExit(f"report: error: {e}")
 

@@ -33,6 +33,12 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
     assert row.split("|")[5].strip() == "2.3 min, 0.00M"
     assert row.split("|")[6].strip() == "2.7 min, 0.00M"
     assert row.split("|")[9].strip() == "3"
+    # Levels i / 10: the first and last 500 (all 20) average 0.95 (printed 0.9); with
+    # level_window 5, 0.2 -> 1.7.
+    assert row.split("|")[10].strip() == "0.9 -> 0.9"
+    row = next(line for line in report(tmp_path, window=4, level_window=5).splitlines()
+               if line.startswith("| flat"))
+    assert row.split("|")[10].strip() == "0.2 -> 1.7"
     # A phase: iterations 5..12 only (8 of 100 samples, none past 0.8 yet).
     part = report(tmp_path, since=5, until=12, window=4)
     assert "iterations 5..12: 0.00M samples" in part
