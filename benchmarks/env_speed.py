@@ -25,9 +25,9 @@ ceilings for the second ratio: the machine's own 2-core scaling on a pure-Python
 that step together (as the chunks rows do) against the same n in one process.
 "each alone": the env and the bare plant again, each in a fresh process holding nothing else (a
 training worker holds only its envs; in the table above they share one process with the n bare
-plants and the others, stepped in turn), run one after another, bare first and last. RSS per env (goal <= 20 MB): process RSS before/after building and
-resetting N envs, in a fresh process. --quick runs tiny counts as a smoke check; its figures
-mean nothing.
+plants and the others, stepped in turn), run one after another, bare first and last.
+RSS per env (goal <= 20 MB): process RSS before/after building and resetting N envs, in a fresh
+process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
 from __future__ import annotations
 

@@ -268,9 +268,9 @@ class PPO:
                 loss = loss + cfg.bounds_loss_coef * bounds
                 metrics["bounds_loss"] = bounds.item()
             if self.mirror is not None:
-                k = math.ceil(cfg.mirror_loss_fraction * len(ev.mean))
-                mirrored = self.mirror_loss({g: o[:k] for g, o in batch.obs.items()},
-                                            None if batch.overrides else ev.mean[:k])
+                n_mirror = self.mirror_loss_rows(len(ev.mean))
+                mirrored = self.mirror_loss({g: o[:n_mirror] for g, o in batch.obs.items()},
+                                            None if batch.overrides else ev.mean[:n_mirror])
                 loss = loss + cfg.mirror_loss_coef * mirrored
                 metrics["mirror_loss"] = mirrored.item()
             if cfg.roa.enabled:
@@ -297,6 +297,10 @@ class PPO:
         if self.uses_adapted_latent(iteration):
             result["adaptation_loss"] = self.update_adaptation(storage)
         return result
+
+    def mirror_loss_rows(self, minibatch_size: int) -> int:
+        """How many rows of a minibatch the mirror loss reads (ppo.mirror_loss_fraction)."""
+        return math.ceil(round(self.cfg.mirror_loss_fraction * minibatch_size, 6))
 
     def mirror_loss(self, obs, mean: torch.Tensor | None = None) -> torch.Tensor:
         """mean (mu(mirror(obs)) - mirror(sg(mu(obs))))^2; `mean` = mu(obs) if already known.

@@ -9,7 +9,7 @@ terrain kind: the best and latest trailing mean of the training success rate (ep
 within the success radius of their target, at the env's own curriculum level), the wall time and
 samples at which that mean first reached 0.5, 0.8 and 0.9, the mean and highest curriculum
 level, and the mean level over the span's first and last `level_window` iterations (is it
-rising?).
+rising?; at most half the span each).
 Success here is measured under the training curriculum; training/evaluate.py measures it at a
 fixed difficulty.
 """
@@ -73,6 +73,10 @@ def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = 
     if not keep.any():
         span = f"from {since}" + ("" if until is None else f" to {until}")
         raise ValueError(f"no iterations {span} in {run_dir / 'progress.csv'}")
+    if level_window < 1:
+        raise ValueError(f"level_window must be >= 1, got {level_window}")
+    # The two ends must not overlap, or a short span reads as a flat level.
+    level_window = max(1, min(level_window, int(keep.sum()) // 2))
     # An iteration over 20x the median took a pause (kill -STOP while benchmarking): its
     # excess is taken out of the wall time.
     it_s = cols["collection_time"] + cols["update_time"]
@@ -135,8 +139,8 @@ def main(argv=None):
     ap.add_argument("--level-window", type=int, default=500,
                     help="iterations at each end of the span whose mean level is compared")
     args = ap.parse_args(argv)
-    if args.window < 1 or args.level_window < 1:
-        raise SystemExit("report: error: --window and --level-window must be >= 1")
+    if args.window < 1:
+        raise SystemExit(f"report: error: --window must be >= 1, got {args.window}")
     if not (args.run_dir / "progress.csv").is_file():
         raise SystemExit(f"report: error: no progress.csv in {args.run_dir}")
     try:

@@ -79,15 +79,13 @@ class TerrainCurriculum:
     def kind_of(self, env_id: int) -> str:
         return self.kinds[self.kind_index[env_id]]
 
-    def assignment(self, env_id: int) -> tuple[str, float]:
-        """(kind, difficulty) for the env's next tile."""
-        return self.kind_of(env_id), float(self.difficulty(self.levels[env_id]))
-
     def tile_difficulty(self, env_id: int) -> float:
-        """Difficulty of a new tile for the env: its level's, or with `level_jitter` > 0 a draw
-        (from this curriculum's rng, so resumes repeat it) from the band around it."""
+        """Difficulty of the env's next tile: its level's, or with `level_jitter` > 0 (and more
+        than one level) a draw from the band around it, from this curriculum's rng (which
+        `state_dict` saves). Clipping puts a share of the draws at the bottom and top levels
+        exactly at 0 and 1 (half of them for a jitter of 1)."""
         level = float(self.levels[env_id])
-        if self.level_jitter > 0.0:
+        if self.level_jitter > 0.0 and self.num_levels > 1:
             level += self.level_jitter * (self._rng.random() - 0.5)
         return float(np.clip(self.difficulty(level), 0.0, 1.0))
 

@@ -19,7 +19,7 @@ def test_envs_start_at_the_easiest_level_in_kind_blocks():
     assert np.all(c.levels == 0)
     assert [c.kind_of(i) for i in range(6)] == ["gap", "gap", "barrier", "barrier", "tunnel",
                                                "tunnel"]
-    assert c.assignment(3) == ("barrier", 0.0)
+    assert c.tile_difficulty(3) == 0.0
 
 
 def test_initial_levels_stay_within_max_init_level():
@@ -122,7 +122,9 @@ def test_bad_constructor_arguments():
 def test_level_jitter_spreads_tile_difficulties_over_a_band_around_the_level():
     c = curriculum()
     c.levels[:] = 4
+    state = c.state_dict()["rng_state"]
     assert c.tile_difficulty(0) == c.difficulty(4)  # no jitter: the level's own, no draw
+    assert c.state_dict()["rng_state"] == state
     jittered = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=6,
                                  level_jitter=1.0)
     jittered.levels[:] = [4, 4, 4, 0, 9, 9]

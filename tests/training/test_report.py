@@ -3,6 +3,7 @@ import csv
 import math
 
 import numpy as np
+import pytest
 
 from training.report import report, trailing_mean
 
@@ -33,12 +34,16 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
     assert row.split("|")[5].strip() == "2.3 min, 0.00M"
     assert row.split("|")[6].strip() == "2.7 min, 0.00M"
     assert row.split("|")[9].strip() == "3"
-    # Levels i / 10: the first and last 500 (all 20) average 0.95 (printed 0.9); with
-    # level_window 5, 0.2 -> 1.7.
-    assert row.split("|")[10].strip() == "0.9 -> 0.9"
-    row = next(line for line in report(tmp_path, window=4, level_window=5).splitlines()
+    # Levels i / 10: the ends are at most half the span (10 of the 20 rows) each, so 0.45 and
+    # 1.45 (printed 0.5 and 1.4 or 1.5 by rounding); with level_window 4, 0.15 -> 1.75.
+    first, last = (float(x) for x in row.split("|")[10].split("->"))
+    assert first == pytest.approx(0.45, abs=0.051) and last == pytest.approx(1.45, abs=0.051)
+    row = next(line for line in report(tmp_path, window=4, level_window=4).splitlines()
                if line.startswith("| flat"))
-    assert row.split("|")[10].strip() == "0.2 -> 1.7"
+    first, last = (float(x) for x in row.split("|")[10].split("->"))
+    assert first == pytest.approx(0.15, abs=0.051) and last == pytest.approx(1.75, abs=0.051)
+    with pytest.raises(ValueError, match="level_window must be >= 1, got 0"):
+        report(tmp_path, level_window=0)
     # A phase: iterations 5..12 only (8 of 100 samples, none past 0.8 yet).
     part = report(tmp_path, since=5, until=12, window=4)
     assert "iterations 5..12: 0.00M samples" in part
