@@ -268,9 +268,7 @@ class PPO:
                 loss = loss + cfg.bounds_loss_coef * bounds
                 metrics["bounds_loss"] = bounds.item()
             if self.mirror is not None:
-                n_mirror = self.mirror_loss_rows(len(ev.mean))
-                mirrored = self.mirror_loss({g: o[:n_mirror] for g, o in batch.obs.items()},
-                                            None if batch.overrides else ev.mean[:n_mirror])
+                mirrored = self.mirror_loss(batch.obs, None if batch.overrides else ev.mean)
                 loss = loss + cfg.mirror_loss_coef * mirrored
                 metrics["mirror_loss"] = mirrored.item()
             if cfg.roa.enabled:
@@ -303,10 +301,14 @@ class PPO:
         return math.ceil(round(self.cfg.mirror_loss_fraction * minibatch_size, 6))
 
     def mirror_loss(self, obs, mean: torch.Tensor | None = None) -> torch.Tensor:
-        """mean (mu(mirror(obs)) - mirror(sg(mu(obs))))^2; `mean` = mu(obs) if already known.
+        """mean (mu(mirror(obs)) - mirror(sg(mu(obs))))^2 over the first mirror_loss_rows rows of
+        the minibatch obs; `mean` = mu(obs) if already known.
 
         Both sides read the actor's own inputs (no estimator or adapted-latent override: the
         mirror of a latent is unknown)."""
+        n = self.mirror_loss_rows(len(next(iter(obs.values()))))
+        obs = {g: o[:n] for g, o in obs.items()}
+        mean = None if mean is None else mean[:n]
         with torch.no_grad():
             target = self.mirror.actions(self.actor_critic.act_inference(obs) if mean is None
                                          else mean)

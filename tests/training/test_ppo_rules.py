@@ -167,9 +167,8 @@ def test_mirror_loss_needs_a_mirror_of_every_actor_group():
     assert quarter.mirror_loss_rows(16) == 4 and ppo.mirror_loss_rows(16) == 16
     assert PPO(ac, dataclasses.replace(cfg, mirror_loss_fraction=0.07), mirror=spec,
                obs_sizes=sizes).mirror_loss_rows(100) == 7  # 0.07 * 100 = 7.000000000000001
-    torch.testing.assert_close(
-        quarter.mirror_loss({g: o[:quarter.mirror_loss_rows(16)] for g, o in spoiled.items()}),
-        ppo.mirror_loss({g: o[:4] for g, o in obs.items()}))
+    torch.testing.assert_close(quarter.mirror_loss(spoiled),
+                               ppo.mirror_loss({g: o[:4] for g, o in obs.items()}))
     # A policy that acts 0 everywhere is its own mirror image.
     with torch.no_grad():
         for p in ac.actor.parameters():
