@@ -264,7 +264,7 @@ class OnPolicyRunner:
             "returns": list(self._returns), "lengths": list(self._lengths),
             "total_samples": self.total_samples, "wall_time": self.wall_time,
             "best_reward": self.best_reward}
-        if hasattr(self.env, "state_dict") and self._env_started:
+        if callable(getattr(self.env, "state_dict", None)) and self._env_started:
             runner_state["env_state"] = self.env.state_dict()
             runner_state["obs"] = {g: a.copy() for g, a in self._obs_np.items()}
         return {"kind": "teacher", "model": model, "optimizer": self.ppo.state_dict(),
@@ -286,6 +286,13 @@ class OnPolicyRunner:
             raise ValueError(f"{path} was trained on obs_sizes {payload['obs_sizes']}, "
                              f"{payload['num_actions']} actions; this env has "
                              f"{dict(self.env.obs_sizes)}, {self.env.num_actions}")
+        state = payload["runner_state"]
+        # Another num_envs (a config change at resume): episodes restart, counters carry on.
+        same_envs = len(state["ep_return"]) == len(self._ep_return)
+        if not same_envs and "env_state" in state:
+            raise ValueError(f"{path} holds the exact state of {len(state['ep_return'])} envs; "
+                             f"this env has {len(self._ep_return)} (resume with the same "
+                             f"num_envs)")
         model = payload["model"]
         self.actor_critic.load_state_dict(model["actor_critic"])
         if self.estimator is not None:
@@ -296,15 +303,15 @@ class OnPolicyRunner:
         if self.normalizer is not None:
             self.normalizer.load_state_dict(payload["normalizer"])
         self.iteration = int(payload["iteration"])
-        state = payload["runner_state"]
-        self._ep_return[:] = state["ep_return"]
-        self._ep_length[:] = state["ep_length"]
+        if same_envs:
+            self._ep_return[:] = state["ep_return"]
+            self._ep_length[:] = state["ep_length"]
         self._returns.clear(), self._returns.extend(state["returns"])
         self._lengths.clear(), self._lengths.extend(state["lengths"])
         self.total_samples = int(state["total_samples"])
         self.wall_time = float(state["wall_time"])
         self.best_reward = float(state["best_reward"])
-        if "env_state" in state and hasattr(self.env, "load_state_dict"):
+        if "env_state" in state and callable(getattr(self.env, "load_state_dict", None)):
             self.env.load_state_dict(state["env_state"])
             for g, a in state["obs"].items():
                 np.copyto(self._obs_np[g], a)

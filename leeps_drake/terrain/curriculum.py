@@ -123,16 +123,20 @@ class TerrainCurriculum:
             raise ValueError(f"curriculum mismatch: saved kinds {state['kinds']} x "
                              f"{state['num_levels']} levels, this one {list(self.kinds)} x "
                              f"{self.num_levels}")
-        if len(state["levels"]) != self.num_envs:
-            raise ValueError(f"saved {len(state['levels'])} envs, this curriculum has "
-                             f"{self.num_envs}")
         saved_kind = np.array(state["kind_index"], dtype=int)
         saved = np.array(state["levels"], dtype=int)
-        # Resuming with other kind weights: an env that keeps its kind keeps its level; one that
-        # changes kind starts at the (rounded down) mean saved level of its new kind, or at 0 if
-        # no saved env had that kind.
-        levels = saved.copy()
-        moved = saved_kind != self.kind_index
+        if len(saved) != len(saved_kind) or len(saved) < 1:
+            raise ValueError(f"curriculum state holds {len(saved)} levels and "
+                             f"{len(saved_kind)} kinds")
+        # Resuming with other kind weights or another number of envs: an env that was saved
+        # with the same kind keeps its level; any other (a new env, or one whose kind changed)
+        # starts at the (rounded down) mean saved level of its kind, or at 0 if no saved env
+        # had that kind.
+        n = min(len(saved), self.num_envs)
+        levels = np.zeros(self.num_envs, dtype=int)
+        levels[:n] = saved[:n]
+        moved = np.ones(self.num_envs, dtype=bool)
+        moved[:n] = saved_kind[:n] != self.kind_index[:n]
         for k in np.unique(self.kind_index[moved]):
             of_kind = saved_kind == k
             levels[moved & (self.kind_index == k)] = int(saved[of_kind].mean()) if np.any(

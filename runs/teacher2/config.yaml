@@ -1,5 +1,5 @@
 env:
-  num_envs: 40
+  num_envs: 48
   seed: 0
   scene:
     physics:
@@ -107,8 +107,10 @@ env:
     tile_refresh_episodes: 4
     level_jitter: 1.0
     kind_weights:
+      barrier: 2.0
       flat: 0.5
       stairs: 2.0
+      stepping_stones: 1.5
     eval_difficulty: -1.0
     promote_failed: false
   depth_enabled: false

@@ -108,8 +108,9 @@ def test_load_state_dict_rejects_a_different_grid():
     state = curriculum().state_dict()
     with pytest.raises(ValueError, match="curriculum mismatch"):
         curriculum(num_levels=5).load_state_dict(state)
-    with pytest.raises(ValueError, match="saved 6 envs"):
-        curriculum(num_envs=7).load_state_dict(state)
+    state["levels"] = state["levels"][:-1]
+    with pytest.raises(ValueError, match="holds 5 levels and 6 kinds"):
+        curriculum().load_state_dict(state)
 
 
 def test_bad_constructor_arguments():
@@ -190,3 +191,18 @@ def test_resume_migration_uses_the_saved_levels_of_each_new_kind():
     new.load_state_dict(old.state_dict())
     expect = {"a": 0, "b": 2, "c": 5, "d": 9}  # every env moved or kept gets its kind's level
     assert [int(v) for v in new.levels] == [expect[new.kind_of(i)] for i in range(8)]
+
+
+def test_resume_with_more_or_fewer_envs():
+    kinds = ("a", "b", "c")
+    old = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=6)
+    old.levels[:] = [1, 2, 4, 6, 8, 8]  # a a b b c c
+    more = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=8,
+                             weights=[1.0, 2.0, 1.0])  # a a b b b b c c
+    more.load_state_dict(old.state_dict())
+    # Envs 0-3 keep kind and level; 4 and 5 were c, now b (b's mean 5); the new 6, 7 are c (8).
+    np.testing.assert_array_equal(more.levels, [1, 2, 4, 6, 5, 5, 8, 8])
+    fewer = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=3)
+    fewer.load_state_dict(old.state_dict())  # a b c; env 1 was a (now b: 5), env 2 was b (c: 8)
+    np.testing.assert_array_equal(fewer.levels, [1, 5, 8])
+    assert fewer.tile_difficulty(2) == pytest.approx(8 / 9)

@@ -99,3 +99,36 @@ def test_timed_update_threads_are_logged_and_restored(tmp_path):
     with open(tmp_path / "progress.csv") as f:
         logged = [row["update_threads"] for row in csv.DictReader(f)]
     assert logged[:2] == ["1", "2"] and len(logged) == 3
+
+
+class _NoStateToyEnv(ToyPointMassEnv):
+    """A toy env without an exact state (as the Drake envs over worker processes)."""
+
+    state_dict = None
+    load_state_dict = None
+
+
+def test_resume_with_another_number_of_envs(tmp_path):
+    """Another num_envs at resume (a config change): the weights and counters carry on and the
+    episodes restart; an env with an exact state of the old count is refused in one line."""
+    runner = make_runner(tmp_path / "a")
+    runner.env = _NoStateToyEnv(ENV)  # checkpoints without env_state
+    runner.learn(2)
+    more = ToyEnvConfig(num_envs=12, episode_length=12, history_length=3, with_factors=True,
+                        seed=5)
+    cfg = toy_teacher_config(more, num_steps_per_env=8, adaptation_update_every=3,
+                             use_estimated_priv=True, hidden=16, save_every=2)
+    cfg.runner.print_progress = False
+    grown = OnPolicyRunner(_NoStateToyEnv(more), cfg, tmp_path / "a")
+    grown.resume(tmp_path / "a" / "last.pt")
+    assert grown.iteration == 2 and grown.total_samples == runner.total_samples
+    for key, value in runner.actor_critic.state_dict().items():
+        assert torch.equal(value, grown.actor_critic.state_dict()[key])
+    grown.learn(1)
+    assert grown.total_samples == runner.total_samples + 12 * 8
+
+    exact = make_runner(tmp_path / "b")
+    exact.learn(2)  # the toy env's exact state is in last.pt
+    with pytest.raises(ValueError, match="exact state of 8 envs; this env has 12"):
+        OnPolicyRunner(ToyPointMassEnv(more), cfg, tmp_path / "b").resume(
+            tmp_path / "b" / "last.pt")

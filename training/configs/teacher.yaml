@@ -1,7 +1,9 @@
-# The LEEPS teacher on 2 CPU cores: PPO with privileged scans, 40 envs in 2 worker processes.
+# The LEEPS teacher on 2 CPU cores: PPO with privileged scans, 48 envs in 2 worker processes.
 # Unlisted keys keep their defaults (leeps_drake/env.py EnvConfig, training/train_config.py).
 env:
-  num_envs: 40
+  # 48 from runs/teacher2 iteration 49830 (40 before): the 8 new envs go to the barrier (+4),
+  # the stepping stones (+2) and the stairs (+2); every other kind keeps its envs (kind_weights).
+  num_envs: 48
   seed: 0
   # scan: the defaults (ScanDotConfig). From runs/teacher2 iteration 38890 they include 6 apex
   # dots behind the base (scan_dots._apex_rear_grid: 33 apex dots, 27 before), added to the
@@ -84,8 +86,12 @@ env:
     # 20 envs: flat, rough, slope 1 each, stairs 5, every parkour kind 2), for stairs (0.12
     # success at d = 0.5 then). By 16120 stairs was at 0.25 but rough had fallen from 0.88 to
     # 0.62 and slope from 0.81 to 0.69 (training/evaluate.py, 16 episodes each). From 16120:
-    # flat 1, rough 2, slope 2, stairs 3, every other kind 2 per worker.
-    kind_weights: {flat: 0.5, stairs: 2.0}
+    # flat 1, rough 2, slope 2, stairs 3, every other kind 2 per worker. From 49830, of 24 envs
+    # per worker: flat 1, stairs 4, barrier 4, stepping stones 3, every other kind 2. The
+    # barrier's mean level had sat at 1.2-1.4 and the stones' at 2.0-2.1 over 43243-49466
+    # (6200 iterations, report --level-window 500) on 2 envs each per worker; stairs is the
+    # thinnest of the goal cells (0.81-0.84 at d = 0.5 at 42960).
+    kind_weights: {flat: 0.5, stairs: 2.0, barrier: 2.0, stepping_stones: 1.5}
     num_levels: 10
     max_init_level: 0
     # From iteration 26455 a fall past 60 % of the course demotes instead of promoting. Stairs
