@@ -147,12 +147,8 @@ def main(argv=None):
     torch.set_num_threads(1)
     from leeps_drake.systems.policy import load_policy_checkpoint
     from training.checkpoint import load_checkpoint
-    from leeps_drake.config import override_config
     try:
-        ckpt = load_policy_checkpoint(args.policy)
-        if args.overrides:
-            ckpt = dataclasses.replace(
-                ckpt, env_config=override_config(ckpt.env_config, args.overrides))
+        ckpt = load_policy_checkpoint(args.policy, args.overrides)
     except ValueError as e:
         raise SystemExit(f"foot_contact.py: error: {e}")
     levels = kind_levels(load_checkpoint(args.policy, "teacher")["extra"]["curriculum"])

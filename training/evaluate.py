@@ -192,15 +192,11 @@ def main(argv=None):
                     help="YAML merged over the checkpoint's env config (EnvConfig keys; "
                          "num_envs, seed and curriculum are set by the evaluation)")
     args = ap.parse_args(argv)
-    from leeps_drake.config import override_config
     from leeps_drake.systems.policy import load_policy_checkpoint
     if not args.policy.is_file():
         raise SystemExit(f"evaluate.py: error: policy file {args.policy} does not exist")
     try:
-        ckpt = load_policy_checkpoint(args.policy)
-        if args.overrides:
-            ckpt = dataclasses.replace(
-                ckpt, env_config=override_config(ckpt.env_config, args.overrides))
+        ckpt = load_policy_checkpoint(args.policy, args.overrides)
     except ValueError as e:
         raise SystemExit(f"evaluate.py: error: {e}")
     trained = {"iteration": ckpt.iteration, "samples": ckpt.samples}

@@ -26,8 +26,9 @@ class PolicyCheckpoint:
     samples: int = -1  # env steps it was trained on (-1: not recorded)
 
 
-def load_policy_checkpoint(path) -> PolicyCheckpoint:
-    """Loads a teacher checkpoint (one clear ValueError if it is not one)."""
+def load_policy_checkpoint(path, env_overrides: str | None = None) -> PolicyCheckpoint:
+    """Loads a teacher checkpoint (one clear ValueError if it is not one); env_overrides: YAML
+    merged over its env config (a tool's --set), validated."""
     from leeps_drake.config import override_config
     from leeps_drake.env import EnvConfig
     from training.checkpoint import load_checkpoint
@@ -38,6 +39,8 @@ def load_policy_checkpoint(path) -> PolicyCheckpoint:
     if env_text is None:
         raise ValueError(f"{path} holds no env_config: it was not written by training/train.py")
     env_config = override_config(EnvConfig(), env_text, where=f"{path}'s env_config")
+    if env_overrides:
+        env_config = override_config(env_config, env_overrides)
     return PolicyCheckpoint(path=path, teacher=load_teacher(path), env_config=env_config,
                             iteration=int(payload["iteration"]), samples=int(
                                 payload.get("runner_state", {}).get("total_samples", -1)))
