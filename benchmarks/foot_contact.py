@@ -3,9 +3,11 @@
     python benchmarks/foot_contact.py [--policy runs/teacher2/last.pt] [--kinds flat,stairs]
         [--envs 10] [--steps 300] [--set "{scene: {physics: {sap_near_rigid_threshold: 0.03}}}"]
 
-Per terrain kind (one Drake world of `--envs` robots at the kind's mean training level in the
-checkpoint's curriculum, actions sampled from the teacher's Gaussian as in training), after every
-env-step:
+Per terrain kind (one Drake world of `--envs` robots, every tile at the difficulty of the kind's
+mean training level in the checkpoint's curriculum, no level changes; actions sampled from the
+teacher's Gaussian as in training), right after every env-step's physics (before the env resets
+finished episodes), against the geometry of the last physics step's start, which SAP's contacts
+and ContactResults belong to:
 
 * "exact": the share of env-steps whose generalized contact forces the feet alone do not explain
   (contacts.py residual above the env's contact_tolerance), which LeepsEnv then reads from
@@ -38,6 +40,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 import leeps_drake.env as env_module  # noqa: E402
+from leeps_drake import observations as obs_mod  # noqa: E402
+from leeps_drake.contacts import step_start_pose  # noqa: E402
 from leeps_drake.env import LeepsEnv  # noqa: E402
 from leeps_drake.robot import CALF_NAMES, FOOT_RADIUS  # noqa: E402
 from leeps_drake.systems.scan_dots import sample_maps  # noqa: E402
@@ -55,31 +59,105 @@ def kind_levels(state: dict) -> dict[str, int]:
     return {k: int(round(float(np.mean(v)))) for k, v in levels.items()}
 
 
+def step_start_feet(env) -> np.ndarray:
+    """(N, 4, 3) foot centres (tile frame) at the start of the physics step just taken, whose
+    geometry SAP's contact set and ContactResults belong to."""
+    if env._substeps == 1:
+        q = env._q_start
+        R, q_j, p = obs_mod.quat_to_matrix(q[:, 0:4]), q[:, env._qi], q[:, 4:7]
+    else:  # undo the last physics step (contacts.step_start_pose; the base by h * v)
+        h = env.cfg.scene.physics.time_step
+        R, q_j = step_start_pose(env.q_full, env.v_full, env._qi, env._vi, h)
+        p = env.q_full[:, 4:7] - h * env.v_full[:, 3:6]
+    return np.einsum("nij,nkj->nki", R, obs_mod.foot_positions_base(q_j)) + p[:, None, :]
+
+
+class Tally:
+    """What `measure` counts, filled after each physics step (before the env's resets)."""
+
+    def __init__(self):
+        self.counts = dict(steps=0, exact=0, body=0, two_pieces=0, calf_steps=0)
+        self.depths, self.foot_heights, self.calf_heights = [], [], []
+        self._calf: dict[int, dict[int, tuple[int, int]]] = {}  # id(world) -> calf body map
+
+    def calf_bodies(self, world) -> dict[int, tuple[int, int]]:
+        key = id(world)  # a world rebuilt for a bigger terrain pool has new bodies
+        if key not in self._calf:
+            plant = world.plant
+            self._calf = {key: {int(plant.GetBodyByName(name, h.model).index()): (k, j)
+                                for k, h in enumerate(world.handles)
+                                for j, name in enumerate(CALF_NAMES)}}
+        return self._calf[key]
+
+    def add(self, env, residual: np.ndarray) -> None:
+        world = env.worlds[0]
+        slot, calf = world._slot, self.calf_bodies(world)
+        n = env.num_envs
+        results = world._contact_port.Eval(world.plant_context)
+        body = np.zeros(n, bool)
+        feet = [dict() for _ in range(n)]  # foot -> number of terrain pairs it is in
+        calf_legs = [set() for _ in range(n)]
+        for c in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(c)
+            for b in (int(info.bodyA_index()), int(info.bodyB_index())):
+                s = slot[b]
+                if s is None:
+                    continue
+                k, j = s
+                if j < FOOT_SLOTS:
+                    feet[k][j] = feet[k].get(j, 0) + 1
+                    self.depths.append(info.point_pair().depth)
+                else:
+                    body[k] = True
+                if b in calf:
+                    calf_legs[k].add(calf[b][1])
+        exact = ~(residual <= env.cfg.contact_tolerance)  # as LeepsEnv._read_contacts
+        foot_w = step_start_feet(env)
+        ground = sample_maps(env.height_maps, env.grid, foot_w[..., 0], foot_w[..., 1])
+        c = self.counts
+        for k in range(n):
+            c["steps"] += 1
+            if exact[k]:
+                c["exact"] += 1
+                c["body"] += int(body[k])
+                c["two_pieces"] += int(not body[k] and max(feet[k].values(), default=0) > 1)
+            self.foot_heights += [foot_w[k, j, 2] - ground[k, j] for j in feet[k]]
+            if calf_legs[k]:
+                c["calf_steps"] += 1
+                self.calf_heights += [foot_w[k, j, 2] - ground[k, j] for j in calf_legs[k]]
+
+
 def measure(ckpt, kind: str, level: int, num_envs: int, steps: int, seed: int = 0) -> dict:
-    cur = dataclasses.replace(ckpt.env_config.curriculum, kinds=[kind], kind_weights={},
-                              level_jitter=0.0)
+    cur = ckpt.env_config.curriculum
+    # Every tile at the level's difficulty, no level changes (the evaluation path).
+    cur = dataclasses.replace(cur, kinds=[kind], kind_weights={}, level_jitter=0.0,
+                              eval_difficulty=level / max(cur.num_levels - 1, 1))
     cfg = dataclasses.replace(ckpt.env_config, num_envs=num_envs, robots_per_world=num_envs,
                               curriculum=cur, seed=seed)
+    if cfg.exact_contacts:
+        raise ValueError("exact_contacts is on: every env-step reads ContactResults, there is "
+                         "no foot-force estimate to measure")
     env = LeepsEnv(cfg, env_ids=np.arange(num_envs))
-    env.curriculum.levels[:] = level
-    world = env.worlds[0]
-    plant, slot = world.plant, world._slot
-    calf = {int(plant.GetBodyByName(name, h.model).index()): (k, j)
-            for k, h in enumerate(world.handles) for j, name in enumerate(CALF_NAMES)}
     teacher = ckpt.teacher
     std = teacher.actor_critic.action_std().detach()
     noise = torch.Generator().manual_seed(seed)
-    residual = {}
+    tally = Tally()
+    residual = np.full(num_envs, np.nan)  # NaN (-> exact) if the solve raised, as in the env
     solve = env_module.foot_forces_from_generalized
+    read = env._read_contacts
 
     def keep_residual(*args, **kwargs):
         out, res = solve(*args, **kwargs)
-        residual["last"] = res.copy()
+        residual[:] = res
         return out, res
 
+    def read_and_tally():
+        residual[:] = np.nan
+        read()
+        tally.add(env, residual)
+
     env_module.foot_forces_from_generalized = keep_residual
-    counts = dict(steps=0, exact=0, body=0, two_pieces=0, calf_steps=0)
-    depths, foot_heights, calf_heights = [], [], []
+    env._read_contacts = read_and_tally
     try:
         obs = env.reset()
         for _ in range(steps):
@@ -87,48 +165,12 @@ def measure(ckpt, kind: str, level: int, num_envs: int, steps: int, seed: int = 
                 a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
                                 estimated_priv=False, adapted_latent=False)
                 a = a + std * torch.randn(a.shape, generator=noise)
-            # ContactResults and the generalized forces belong to the geometry at the step's
-            # start (SAP's contact set): the foot centres before it.
-            foot_w = env.foot_pos.copy()  # (N, 4, 3), tile frame
-            obs, _, done, _ = env.step(a.numpy())
-            results = world._contact_port.Eval(world.plant_context)
-            body = np.zeros(num_envs, bool)
-            feet = [dict() for _ in range(num_envs)]  # foot -> number of terrain pairs
-            calf_legs = [set() for _ in range(num_envs)]
-            for c in range(results.num_point_pair_contacts()):
-                info = results.point_pair_contact_info(c)
-                a_i, b_i = int(info.bodyA_index()), int(info.bodyB_index())
-                for b in (a_i, b_i):
-                    s = slot[b]
-                    if s is None:
-                        continue
-                    k, j = s
-                    if j < FOOT_SLOTS:
-                        feet[k][j] = feet[k].get(j, 0) + 1
-                        depths.append(info.point_pair().depth)
-                    else:
-                        body[k] = True
-                    if b in calf:
-                        calf_legs[k].add(calf[b][1])
-            exact = ~(residual["last"] <= cfg.contact_tolerance)
-            ground = sample_maps(env.height_maps, env.grid, foot_w[..., 0], foot_w[..., 1])
-            for k in range(num_envs):
-                if done[k]:  # reset: the state is the next episode's
-                    continue
-                counts["steps"] += 1
-                if exact[k]:
-                    counts["exact"] += 1
-                    counts["body"] += int(body[k])
-                    counts["two_pieces"] += int(not body[k] and max(feet[k].values(),
-                                                                    default=0) > 1)
-                foot_heights += [foot_w[k, j, 2] - ground[k, j] for j in feet[k]]
-                if calf_legs[k]:
-                    counts["calf_steps"] += 1
-                    calf_heights += [foot_w[k, j, 2] - ground[k, j] for j in calf_legs[k]]
+            obs, *_ = env.step(a.numpy())
     finally:
         env_module.foot_forces_from_generalized = solve
-    return {**counts, "depths": np.asarray(depths), "foot_heights": np.asarray(foot_heights),
-            "calf_heights": np.asarray(calf_heights)}
+    return {**tally.counts, "depths": np.asarray(tally.depths),
+            "foot_heights": np.asarray(tally.foot_heights),
+            "calf_heights": np.asarray(tally.calf_heights)}
 
 
 def main(argv=None):
@@ -151,7 +193,11 @@ def main(argv=None):
         ckpt = load_policy_checkpoint(args.policy, args.overrides)
     except ValueError as e:
         raise SystemExit(f"foot_contact.py: error: {e}")
-    levels = kind_levels(load_checkpoint(args.policy, "teacher")["extra"]["curriculum"])
+    parts = load_checkpoint(args.policy, "teacher").get("extra", {}).get("curriculum")
+    if not parts:
+        raise SystemExit(f"foot_contact.py: error: {args.policy} holds no curriculum state "
+                         f"(not written by training/train.py)")
+    levels = kind_levels(parts)
     kinds = args.kinds.split(",") if args.kinds else list(levels)
     unknown = [k for k in kinds if k not in levels]
     if unknown:
@@ -167,7 +213,10 @@ def main(argv=None):
           f"{'foot centre mm q1/q10/q50':>25s} | {'calf':>5s} "
           f"{'foot centre mm q10/q50':>22s}")
     for kind in kinds:
-        r = measure(ckpt, kind, levels[kind], args.envs, args.steps)
+        try:
+            r = measure(ckpt, kind, levels[kind], args.envs, args.steps)
+        except ValueError as e:
+            raise SystemExit(f"foot_contact.py: error: {e}")
         n = max(r["steps"], 1)
         d = np.quantile(r["depths"], [0.5, 0.9, 0.99]) * 1000 if len(r["depths"]) else [np.nan] * 3
         f = (np.quantile(r["foot_heights"], [0.01, 0.1, 0.5]) * 1000 if len(r["foot_heights"])

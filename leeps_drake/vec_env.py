@@ -42,6 +42,9 @@ class SerialVecEnv(LeepsEnv):
         return [self.curriculum.state_dict()]
 
     def load_curriculum_state(self, states: list[dict]) -> None:
+        if len(states) != 1:
+            raise ValueError(f"checkpoint holds {len(states)} curriculum parts (one per worker "
+                             f"process); this run has 1 (resume with the same --workers)")
         self.curriculum.load_state_dict(states[0])
 
     def timing_totals(self) -> dict[str, float]:

@@ -12,7 +12,7 @@ from leeps_drake.observations import (FACTOR, FACTOR_LAYOUT, PRIV, PRIV_LAYOUT, 
                                       PROPRIO_LAYOUT, layout_size)
 from leeps_drake.env_instance import NV
 from leeps_drake.robot import DEFAULT_Q
-from leeps_drake.vec_env import ProcessVecEnv
+from leeps_drake.vec_env import ProcessVecEnv, SerialVecEnv
 
 DT = 0.02
 GROUPS = {"proprio", "priv", "scan", "apex", "factors", "history"}
@@ -352,6 +352,17 @@ def test_process_workers_match_in_process_envs():
             np.testing.assert_array_equal(done, np.concatenate([o[2] for o in out]))
     finally:
         vec.close()
+
+
+def test_serial_env_resumes_one_curriculum_part_and_refuses_a_workers_split():
+    env = SerialVecEnv(small_config(num_envs=2, kinds=("flat", "rough")))
+    env.curriculum.levels[:] = [3, 5]
+    parts = env.curriculum_state()
+    env.curriculum.levels[:] = 0
+    env.load_curriculum_state(parts)
+    np.testing.assert_array_equal(env.curriculum.levels, [3, 5])
+    with pytest.raises(ValueError, match="2 curriculum parts .* this run has 1"):
+        env.load_curriculum_state(parts * 2)  # a 2-worker checkpoint
 
 
 @pytest.mark.parametrize("overrides, culprit", [

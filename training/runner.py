@@ -289,7 +289,8 @@ class OnPolicyRunner:
         state = payload["runner_state"]
         # Another num_envs (a config change at resume): episodes restart, counters carry on.
         same_envs = len(state["ep_return"]) == len(self._ep_return)
-        if not same_envs and "env_state" in state:
+        if not same_envs and "env_state" in state and callable(
+                getattr(self.env, "load_state_dict", None)):
             raise ValueError(f"{path} holds the exact state of {len(state['ep_return'])} envs; "
                              f"this env has {len(self._ep_return)} (resume with the same "
                              f"num_envs)")

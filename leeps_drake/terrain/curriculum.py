@@ -125,22 +125,22 @@ class TerrainCurriculum:
                              f"{self.num_levels}")
         saved_kind = np.array(state["kind_index"], dtype=int)
         saved = np.array(state["levels"], dtype=int)
-        if len(saved) != len(saved_kind) or len(saved) < 1:
-            raise ValueError(f"curriculum state holds {len(saved)} levels and "
-                             f"{len(saved_kind)} kinds")
-        # Resuming with other kind weights or another number of envs: an env that was saved
-        # with the same kind keeps its level; any other (a new env, or one whose kind changed)
-        # starts at the (rounded down) mean saved level of its kind, or at 0 if no saved env
-        # had that kind.
-        n = min(len(saved), self.num_envs)
+        if saved.ndim != 1 or saved.shape != saved_kind.shape or len(saved) < 1:
+            raise ValueError(f"curriculum state holds {saved.size} levels and "
+                             f"{saved_kind.size} kind indices; they must be two equal, "
+                             f"non-empty lists")
+        # Resuming with other kind weights or another number of envs (the blocks of a kind
+        # move and change size): the j-th env of a kind gets the level of the kind's j-th saved
+        # env; envs past the kind's saved count start at the (rounded down) mean saved level of
+        # the kind, or at 0 if no saved env had it. With the same layout every env keeps its
+        # level.
         levels = np.zeros(self.num_envs, dtype=int)
-        levels[:n] = saved[:n]
-        moved = np.ones(self.num_envs, dtype=bool)
-        moved[:n] = saved_kind[:n] != self.kind_index[:n]
-        for k in np.unique(self.kind_index[moved]):
-            of_kind = saved_kind == k
-            levels[moved & (self.kind_index == k)] = int(saved[of_kind].mean()) if np.any(
-                of_kind) else 0
+        for k in np.unique(self.kind_index):
+            mine = np.flatnonzero(self.kind_index == k)
+            theirs = saved[saved_kind == k]
+            n = min(len(mine), len(theirs))
+            levels[mine[:n]] = theirs[:n]
+            levels[mine[n:]] = int(theirs.mean()) if len(theirs) else 0
         self.levels = levels
         self._rng.bit_generator.state = state["rng_state"]
 

@@ -109,7 +109,7 @@ def test_load_state_dict_rejects_a_different_grid():
     with pytest.raises(ValueError, match="curriculum mismatch"):
         curriculum(num_levels=5).load_state_dict(state)
     state["levels"] = state["levels"][:-1]
-    with pytest.raises(ValueError, match="holds 5 levels and 6 kinds"):
+    with pytest.raises(ValueError, match="holds 5 levels and 6 kind indices"):
         curriculum().load_state_dict(state)
 
 
@@ -176,10 +176,10 @@ def test_resume_with_other_weights_keeps_levels_of_envs_that_keep_their_kind():
     b = TerrainCurriculum(KINDS, 10, 0, np.random.default_rng(0), num_envs=6,
                           weights=[1.0, 1.0, 4.0])  # gap, barrier, tunnel x4
     b.load_state_dict(state)
-    # Env 0 stays gap (4); env 1 moves gap -> barrier and gets barrier's saved mean (2); envs
-    # 2, 3 move barrier -> tunnel and get tunnel's (7); envs 4, 5 stay tunnel.
+    # The first env of each kind gets its kind's first saved level: gap 4, barrier 1, tunnel
+    # 7 and 7; the two tunnel envs past the 2 saved ones get tunnel's saved mean (7).
     assert [b.kind_of(i) for i in range(6)] == ["gap", "barrier"] + ["tunnel"] * 4
-    np.testing.assert_array_equal(b.levels, [4, 2, 7, 7, 7, 7])
+    np.testing.assert_array_equal(b.levels, [4, 1, 7, 7, 7, 7])
 
 
 def test_resume_migration_uses_the_saved_levels_of_each_new_kind():
@@ -200,9 +200,13 @@ def test_resume_with_more_or_fewer_envs():
     more = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=8,
                              weights=[1.0, 2.0, 1.0])  # a a b b b b c c
     more.load_state_dict(old.state_dict())
-    # Envs 0-3 keep kind and level; 4 and 5 were c, now b (b's mean 5); the new 6, 7 are c (8).
+    # Each kind's saved levels in order, then its saved mean: a 1, 2; b 4, 6, then 5, 5; c 8, 8.
     np.testing.assert_array_equal(more.levels, [1, 2, 4, 6, 5, 5, 8, 8])
     fewer = TerrainCurriculum(kinds, 10, 0, np.random.default_rng(0), num_envs=3)
-    fewer.load_state_dict(old.state_dict())  # a b c; env 1 was a (now b: 5), env 2 was b (c: 8)
-    np.testing.assert_array_equal(fewer.levels, [1, 5, 8])
+    fewer.load_state_dict(old.state_dict())  # a b c: each kind's first saved level
+    np.testing.assert_array_equal(fewer.levels, [1, 4, 8])
     assert fewer.tile_difficulty(2) == pytest.approx(8 / 9)
+    state = old.state_dict()
+    state["levels"] = 3  # not a list
+    with pytest.raises(ValueError, match="must be two equal, non-empty lists"):
+        fewer.load_state_dict(state)

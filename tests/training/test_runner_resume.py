@@ -122,6 +122,7 @@ def test_resume_with_another_number_of_envs(tmp_path):
     grown = OnPolicyRunner(_NoStateToyEnv(more), cfg, tmp_path / "a")
     grown.resume(tmp_path / "a" / "last.pt")
     assert grown.iteration == 2 and grown.total_samples == runner.total_samples
+    assert not grown._ep_return.any() and not grown._ep_length.any()  # episodes restart
     for key, value in runner.actor_critic.state_dict().items():
         assert torch.equal(value, grown.actor_critic.state_dict()[key])
     grown.learn(1)
@@ -129,6 +130,10 @@ def test_resume_with_another_number_of_envs(tmp_path):
 
     exact = make_runner(tmp_path / "b")
     exact.learn(2)  # the toy env's exact state is in last.pt
+    refused = OnPolicyRunner(ToyPointMassEnv(more), cfg, tmp_path / "b")
+    before = {k: v.clone() for k, v in refused.actor_critic.state_dict().items()}
     with pytest.raises(ValueError, match="exact state of 8 envs; this env has 12"):
-        OnPolicyRunner(ToyPointMassEnv(more), cfg, tmp_path / "b").resume(
-            tmp_path / "b" / "last.pt")
+        refused.resume(tmp_path / "b" / "last.pt")
+    assert refused.iteration == 0  # refused before anything was loaded
+    for key, value in refused.actor_critic.state_dict().items():
+        assert torch.equal(value, before[key])

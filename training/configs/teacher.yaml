@@ -2,7 +2,8 @@
 # Unlisted keys keep their defaults (leeps_drake/env.py EnvConfig, training/train_config.py).
 env:
   # 48 from runs/teacher2 iteration 49830 (40 before): the 8 new envs go to the barrier (+4),
-  # the stepping stones (+2) and the stairs (+2); every other kind keeps its envs (kind_weights).
+  # the stepping stones (+2) and the stairs (+2); every other kind keeps its number of envs
+  # (kind_weights).
   num_envs: 48
   seed: 0
   # scan: the defaults (ScanDotConfig). From runs/teacher2 iteration 38890 they include 6 apex
