@@ -78,16 +78,15 @@ class Tally:
     def __init__(self):
         self.counts = dict(steps=0, exact=0, body=0, two_pieces=0, calf_steps=0)
         self.depths, self.foot_heights, self.calf_heights = [], [], []
-        self._calf: dict[int, dict[int, tuple[int, int]]] = {}  # id(world) -> calf body map
+        self._calf_world, self._calf = None, {}  # calf body index -> (robot, leg)
 
     def calf_bodies(self, world) -> dict[int, tuple[int, int]]:
-        key = id(world)  # a world rebuilt for a bigger terrain pool has new bodies
-        if key not in self._calf:
+        if world is not self._calf_world:  # a world rebuilt for a bigger pool has new bodies
             plant = world.plant
-            self._calf = {key: {int(plant.GetBodyByName(name, h.model).index()): (k, j)
-                                for k, h in enumerate(world.handles)
-                                for j, name in enumerate(CALF_NAMES)}}
-        return self._calf[key]
+            self._calf_world, self._calf = world, {
+                int(plant.GetBodyByName(name, h.model).index()): (k, j)
+                for k, h in enumerate(world.handles) for j, name in enumerate(CALF_NAMES)}
+        return self._calf
 
     def add(self, env, residual: np.ndarray) -> None:
         world = env.worlds[0]
@@ -138,8 +137,6 @@ def measure(ckpt, kind: str, level: int, num_envs: int, steps: int, seed: int = 
         raise ValueError("exact_contacts is on: every env-step reads ContactResults, there is "
                          "no foot-force estimate to measure")
     env = LeepsEnv(cfg, env_ids=np.arange(num_envs))
-    teacher = ckpt.teacher
-    std = teacher.actor_critic.action_std().detach()
     noise = torch.Generator().manual_seed(seed)
     tally = Tally()
     residual = np.full(num_envs, np.nan)  # NaN (-> exact) if the solve raised, as in the env
@@ -161,10 +158,7 @@ def measure(ckpt, kind: str, level: int, num_envs: int, steps: int, seed: int = 
     try:
         obs = env.reset()
         for _ in range(steps):
-            with torch.no_grad():
-                a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                                estimated_priv=False, adapted_latent=False)
-                a = a + std * torch.randn(a.shape, generator=noise)
+            a = ckpt.teacher.act_on_env(obs, noise)
             obs, *_ = env.step(a.numpy())
     finally:
         env_module.foot_forces_from_generalized = solve

@@ -39,7 +39,6 @@ def run(ckpt, curriculum_state, num_envs: int, robots_per_world: int, steps: int
     env.curriculum.kind_index[:n] = curriculum_state["kind_index"][:n]
     env.curriculum.levels[:n] = curriculum_state["levels"][:n]
     teacher = ckpt.teacher
-    std = teacher.actor_critic.action_std().detach()
     noise = torch.Generator().manual_seed(seed)
     poured = [0.0]
     set_tile = EnvWorld.set_tile
@@ -60,10 +59,7 @@ def run(ckpt, curriculum_state, num_envs: int, robots_per_world: int, steps: int
                 poured[0], policy, exact0 = 0.0, 0.0, env.exact_contact_reads
                 t_start = time.perf_counter()
             t0 = time.perf_counter()
-            with torch.no_grad():
-                a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                                estimated_priv=False, adapted_latent=False)
-                a = a + std * torch.randn(a.shape, generator=noise)
+            a = teacher.act_on_env(obs, noise)
             policy += time.perf_counter() - t0
             obs, *_ = env.step(a.numpy())
         wall = time.perf_counter() - t_start

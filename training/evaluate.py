@@ -55,7 +55,6 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
     teacher = checkpoint.teacher
-    std = teacher.actor_critic.action_std().detach()
     noise = torch.Generator().manual_seed(seed)
     successes, traversed, distance, reasons = [], [], [], []
     round_ = 0
@@ -70,11 +69,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         while not finished.all():
             if details is not None:
                 tracker.before_step(env)
-            with torch.no_grad():
-                a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
-                                estimated_priv=False, adapted_latent=False)
-                if stochastic:
-                    a = a + std * torch.randn(a.shape, generator=noise)
+            a = teacher.act_on_env(obs, noise if stochastic else None)
             obs, _, done, _ = env.step(a.numpy())
             first = done & ~finished
             successes += env.last_success[first].tolist()

@@ -77,6 +77,17 @@ class Teacher:
         z = self.adaptation(obs) if adapted_latent and self.adaptation is not None else None
         return self.actor_critic.act_inference(obs, priv=priv, z=z)
 
+    def act_on_env(self, raw_obs: Mapping[str, np.ndarray],
+                   noise: torch.Generator | None = None) -> torch.Tensor:
+        """The actor's action on raw env observations with the true x^p_t and z_t, as a
+        training rollout acts; with `noise`, plus the policy's Gaussian noise drawn from it."""
+        a = self.act(self.normalize({g: raw_obs[g] for g in self.obs_sizes}),
+                     estimated_priv=False, adapted_latent=False)
+        if noise is not None:
+            a = a + self.actor_critic.action_std().detach() * torch.randn(a.shape,
+                                                                          generator=noise)
+        return a
+
 
 def load_teacher(path: str | Path) -> Teacher:
     """Rebuild a teacher from its checkpoint alone (config and obs sizes are embedded)."""

@@ -1,5 +1,6 @@
 """N iterations straight == N/2, resume from last.pt, N/2 (bitwise, single-threaded torch)."""
 import csv
+import dataclasses
 
 import pytest
 import torch
@@ -10,13 +11,18 @@ from training.toy_env import ToyEnvConfig, ToyPointMassEnv, toy_teacher_config
 ENV = ToyEnvConfig(num_envs=8, episode_length=12, history_length=3, with_factors=True, seed=5)
 
 
-def make_runner(run_dir, extra=None, update_threads=()):
+def teacher_config(env_cfg=ENV, update_threads=()):
     # Estimated priv and ROA on, adaptation every 3 iterations: every state path is exercised.
-    cfg = toy_teacher_config(ENV, num_steps_per_env=8, adaptation_update_every=3,
+    cfg = toy_teacher_config(env_cfg, num_steps_per_env=8, adaptation_update_every=3,
                              use_estimated_priv=True, hidden=16, save_every=2)
     cfg.runner.print_progress = False
     cfg.runner.update_threads = list(update_threads)
-    return OnPolicyRunner(ToyPointMassEnv(ENV), cfg, run_dir, extra_state=extra)
+    return cfg
+
+
+def make_runner(run_dir, extra=None, update_threads=(), env=None):
+    return OnPolicyRunner(env or ToyPointMassEnv(ENV), teacher_config(ENV, update_threads),
+                          run_dir, extra_state=extra)
 
 
 def modules(runner):
@@ -111,14 +117,10 @@ class _NoStateToyEnv(ToyPointMassEnv):
 def test_resume_with_another_number_of_envs(tmp_path):
     """Another num_envs at resume (a config change): the weights and counters carry on and the
     episodes restart; an env with an exact state of the old count is refused in one line."""
-    runner = make_runner(tmp_path / "a")
-    runner.env = _NoStateToyEnv(ENV)  # checkpoints without env_state
+    runner = make_runner(tmp_path / "a", env=_NoStateToyEnv(ENV))  # no env_state saved
     runner.learn(2)
-    more = ToyEnvConfig(num_envs=12, episode_length=12, history_length=3, with_factors=True,
-                        seed=5)
-    cfg = toy_teacher_config(more, num_steps_per_env=8, adaptation_update_every=3,
-                             use_estimated_priv=True, hidden=16, save_every=2)
-    cfg.runner.print_progress = False
+    more = dataclasses.replace(ENV, num_envs=12)
+    cfg = teacher_config(more)
     grown = OnPolicyRunner(_NoStateToyEnv(more), cfg, tmp_path / "a")
     grown.resume(tmp_path / "a" / "last.pt")
     assert grown.iteration == 2 and grown.total_samples == runner.total_samples
