@@ -1,7 +1,7 @@
 """Policy steps/s of the training env against the bare plant; 2-process scaling; RSS per env.
 
     python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
-        [--actions zero] [--robots-per-world N]
+        [--actions zero] [--robots-per-world N] [--malloc auto|tcmalloc|system]
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "paired" = the median over rounds of (rate / the bare plant's rate in the same round; for the
@@ -43,6 +43,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
+from leeps_drake.malloc import MALLOCS, reexec_with
+from leeps_drake.malloc import describe as describe_malloc
 from leeps_drake.robot import add_a1, standing_positions
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.drake_geometry import add_tile_geometry
@@ -285,7 +287,11 @@ def main():
                     help="random: U(-1, 1) (robots fall; the env resets them, the bare plant "
                     "does not); zero: every robot stands, so env and bare plant simulate the "
                     "same states")
+    ap.add_argument("--malloc", choices=MALLOCS, default="auto",
+                    help="the allocator of this process and every one it starts "
+                    "(leeps_drake/malloc.py; auto: tcmalloc if installed)")
     args = ap.parse_args()
+    reexec_with(args.malloc)  # the bare plants, the envs and the workers on one allocator
     if args.quick:
         args.steps, args.repeats, args.envs, args.busy_seconds = 5, 1, [2, 4], 0.2
     warmup = max(args.steps // 4, 2)
@@ -297,7 +303,7 @@ def main():
     print(f"terrain {args.kind}; physics time_step {base.scene.physics.time_step} s, policy "
           f"step {base.control_dt} s; {args.steps} steps per chunk after {warmup} warm-up, "
           f"median of {args.repeats}; {args.actions} actions; up to {base.robots_per_world} "
-          f"envs per Drake world")
+          f"envs per Drake world; malloc: {describe_malloc(args.malloc)}")
 
     bare = BarePlant(base, args.kind, amplitude=amp)
     uncut = BarePlant(base, args.kind, amplitude=amp, uncut=True)
@@ -311,7 +317,7 @@ def main():
         env = LeepsEnv(cfg)
         env.reset()
         runs[("env", n, 1)] = env_stepper(env, n, amplitude=amp)
-        vec = ProcessVecEnv(cfg, num_workers=2)
+        vec = ProcessVecEnv(cfg, num_workers=2, malloc=args.malloc)
         vec.reset()
         to_close.append(vec)
         runs[("env", n, 2)] = env_stepper(vec, n, amplitude=amp)

@@ -17,6 +17,8 @@ import numpy as np
 
 from leeps_drake.env import EnvConfig, LeepsEnv
 from leeps_drake.symmetry import mirror_spec
+from leeps_drake.malloc import check as check_malloc
+from leeps_drake.malloc import spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
 
 
@@ -29,10 +31,11 @@ def leeps_env_factory(config: EnvConfig, num_envs: int, env_ids) -> LeepsEnv:
     return LeepsEnv(dataclasses.replace(config, num_envs=num_envs), env_ids=env_ids)
 
 
-def make_vec_env(config: EnvConfig, num_workers: int = 1):
+def make_vec_env(config: EnvConfig, num_workers: int = 1, malloc: str = "auto"):
+    """SerialVecEnv for one worker, else ProcessVecEnv (workers on `malloc`: leeps_drake.malloc)."""
     if num_workers <= 1:
         return SerialVecEnv(config)
-    return ProcessVecEnv(config, num_workers)
+    return ProcessVecEnv(config, num_workers, malloc=malloc)
 
 
 class SerialVecEnv(LeepsEnv):
@@ -169,8 +172,9 @@ class ProcessVecEnv(WorkerPool):
         """As LeepsEnv.mirror."""
         return mirror_spec(self._probe)
 
-    def __init__(self, config: EnvConfig, num_workers: int):
+    def __init__(self, config: EnvConfig, num_workers: int, malloc: str = "auto"):
         config.validate()  # here, not first inside a worker
+        check_malloc(malloc)
         self.num_envs = config.num_envs
         self.parts = split_envs(config.num_envs, num_workers)
         probe = dataclasses.replace(config, num_envs=1)
@@ -188,7 +192,8 @@ class ProcessVecEnv(WorkerPool):
             cfg = dataclasses.replace(config, num_envs=len(ids))
             p = ctx.Process(target=_worker, args=(child, cfg, ids, self._shared.shm.name, sizes,
                                                   int(ids[0]), int(ids[-1]) + 1), daemon=True)
-            p.start()
+            with spawning_with(malloc):
+                p.start()
             self._conns.append(parent)
             self._procs.append(p)
 

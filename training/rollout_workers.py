@@ -15,6 +15,8 @@ import multiprocessing as mp
 import numpy as np
 import torch
 
+from leeps_drake.malloc import check as check_malloc
+from leeps_drake.malloc import spawning_with
 from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
 
 
@@ -116,7 +118,9 @@ class ChunkedRolloutWorkers(WorkerPool):
 
     def __init__(self, env_factory, num_envs: int, num_workers: int, teacher_cfg, obs_sizes,
                  num_actions: int, override_sizes: dict[str, int], groups, *,
-                 action_bounds: np.ndarray | None = None, mirror: dict | None = None):
+                 action_bounds: np.ndarray | None = None, mirror: dict | None = None,
+                 malloc: str = "auto"):
+        check_malloc(malloc)
         self.num_envs, self.num_actions = num_envs, num_actions
         if action_bounds is not None:  # the optional BatchedEnv attribute, for PPO's bounds loss
             self.action_bounds = np.asarray(action_bounds, dtype=float)
@@ -136,7 +140,8 @@ class ChunkedRolloutWorkers(WorkerPool):
             p = ctx.Process(target=_worker_main, args=(
                 child, env_factory, (len(ids), ids), teacher_cfg, block.shm.name, specs_args),
                 daemon=True)
-            p.start()
+            with spawning_with(malloc):  # Drake's per-step allocations: leeps_drake.malloc
+                p.start()
             self._blocks.append(block)
             self._conns.append(parent)
             self._procs.append(p)

@@ -31,6 +31,8 @@ if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
 
 from leeps_drake.config import dump_config, load_config  # noqa: E402
 from leeps_drake.env import EnvConfig  # noqa: E402
+from leeps_drake.malloc import check as check_malloc  # noqa: E402
+from leeps_drake.malloc import describe as describe_malloc  # noqa: E402
 from training.train_config import TeacherTrainConfig  # noqa: E402
 
 
@@ -46,10 +48,15 @@ class TrainRunConfig:
     # chunks; one message per iteration), "lockstep" (the learner acts for every env each step
     # over shared memory), or "serial" (all envs in the learner's process).
     rollout: str = "chunked"
+    # The worker processes' malloc (leeps_drake/malloc.py): "auto" (tcmalloc if installed, else
+    # the system's), "tcmalloc" or "system". Drake's SAP step allocates every step; on tcmalloc
+    # 16 envs step 1.15-1.17x faster (benchmarks/results/malloc.txt). Results do not change.
+    malloc: str = "auto"
 
     def validate(self):
         if self.rollout not in ("chunked", "lockstep", "serial"):
             raise ValueError(f"unknown rollout {self.rollout!r}; known: chunked, lockstep, serial")
+        check_malloc(self.malloc)
     # [iterations] between learning-curve PNG refreshes. The plot stalls the learner and the
     # workers: `python -m training.plots` took 5.3 s (imports included) on a 6000-iteration
     # progress.csv; at every 20 iterations (~16 s of training) plotting was 43% of the
@@ -110,8 +117,10 @@ def main(argv=None):
         f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
     try:
         env = make_rollout_env(cfg)
-    except ValueError as e:  # e.g. a loss the env cannot serve (no mirror)
+    except (ValueError, FileNotFoundError) as e:  # a loss the env cannot serve, no tcmalloc
         raise SystemExit(f"train.py: error: {e}")
+    if cfg.rollout != "serial" and cfg.workers > 1:
+        print(f"train.py: {cfg.workers} env workers on {describe_malloc(cfg.malloc)}", flush=True)
     try:
         runner = OnPolicyRunner(env, cfg.teacher, run_dir, config_text=text,
                                 extra_state=lambda: {"curriculum": env.curriculum_state(),
@@ -145,7 +154,7 @@ def make_rollout_env(cfg: TrainRunConfig):
     if cfg.rollout == "serial" or (cfg.rollout == "chunked" and cfg.workers <= 1):
         return SerialVecEnv(cfg.env)
     if cfg.rollout == "lockstep":
-        return make_vec_env(cfg.env, cfg.workers)
+        return make_vec_env(cfg.env, cfg.workers, malloc=cfg.malloc)
     import functools
 
     from leeps_drake.env import LeepsEnv
@@ -166,7 +175,7 @@ def make_rollout_env(cfg: TrainRunConfig):
     return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),
                                  cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,
                                  ppo.override_sizes(), required_groups(ac, est, adapt),
-                                 action_bounds=bounds, mirror=mirror)
+                                 action_bounds=bounds, mirror=mirror, malloc=cfg.malloc)
 
 
 def _plot(run_dir: Path) -> None:

@@ -1,0 +1,66 @@
+"""The env workers' malloc: chosen at spawn through LD_PRELOAD, bad choices refused."""
+import multiprocessing as mp
+import os
+
+import pytest
+
+from leeps_drake import malloc
+
+
+def _maps_have_tcmalloc(q):
+    with open("/proc/self/maps") as f:
+        q.put("tcmalloc" in f.read())
+
+
+def _child_has_tcmalloc(choice: str) -> bool:
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_maps_have_tcmalloc, args=(q,))
+    with malloc.spawning_with(choice):
+        p.start()
+    p.join(60)
+    return q.get(timeout=5)
+
+
+def test_unknown_malloc_is_an_error():
+    with pytest.raises(ValueError, match="unknown malloc 'jemalloc'; known: auto, tcmalloc, system"):
+        malloc.check("jemalloc")
+
+
+def test_tcmalloc_missing_is_an_error_and_auto_falls_back(monkeypatch, capsys):
+    monkeypatch.setattr(malloc, "TCMALLOC_PATHS", ("/nonexistent/libtcmalloc_minimal.so.4",))
+    monkeypatch.setattr(malloc, "_said_missing", False)
+    with pytest.raises(FileNotFoundError, match="libtcmalloc-minimal4"):
+        malloc.preload_for("tcmalloc")
+    assert malloc.preload_for("auto") is None
+    assert "system malloc" in capsys.readouterr().err  # said, not silent
+
+
+def test_spawning_with_restores_the_environment(monkeypatch):
+    monkeypatch.delenv("LD_PRELOAD", raising=False)
+    with malloc.spawning_with("system"):
+        assert "LD_PRELOAD" not in os.environ
+    assert "LD_PRELOAD" not in os.environ
+
+
+def test_system_child_runs_on_glibc(monkeypatch):
+    monkeypatch.delenv("LD_PRELOAD", raising=False)
+    assert not _child_has_tcmalloc("system")
+
+
+@pytest.mark.skipif(malloc.find_tcmalloc() is None, reason="tcmalloc not installed")
+def test_tcmalloc_child_runs_on_tcmalloc(monkeypatch):
+    monkeypatch.delenv("LD_PRELOAD", raising=False)
+    assert _child_has_tcmalloc("tcmalloc")
+    assert _child_has_tcmalloc("auto")
+    assert "LD_PRELOAD" not in os.environ
+
+
+def test_train_config_refuses_an_unknown_malloc(tmp_path):
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from training import train
+    with pytest.raises(SystemExit, match="unknown malloc 'fast'"):
+        train.main(["--config", str(Path(__file__).resolve().parents[1] / "training/configs/smoke.yaml"),
+                    "--run-dir", str(tmp_path / "x"), "--set", "{malloc: fast}"])
