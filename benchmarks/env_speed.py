@@ -38,7 +38,7 @@ import re
 import time
 
 import numpy as np
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
@@ -46,6 +46,7 @@ from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
 from leeps_drake.malloc import MALLOCS, reexec_with
 from leeps_drake.malloc import describe as describe_malloc
 from leeps_drake.robot import add_a1, standing_positions
+from leeps_drake.scene import plant_config
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.drake_geometry import add_tile_geometry
 from leeps_drake.terrain.generators import make_tile
@@ -72,10 +73,7 @@ class BarePlant:
             tile = dataclasses.replace(tile, box_centers=c, box_sizes=s, box_rotations=R)
         self.num_boxes = tile.num_boxes
         builder = DiagramBuilder()
-        plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
-            time_step=sc.physics.time_step,
-            discrete_contact_approximation=sc.physics.discrete_contact_approximation,
-            sap_near_rigid_threshold=sc.physics.sap_near_rigid_threshold), builder)
+        plant, _ = AddMultibodyPlant(plant_config(sc.physics), builder)
         h = add_a1(plant, kp=sc.pd.kp, kd=sc.pd.kd)
         add_tile_geometry(plant, tile, friction=sc.physics.friction)
         plant.Finalize()

@@ -18,13 +18,14 @@ import time
 import numpy as np
 from pydrake.geometry import AddContactMaterial, Box, ProximityProperties
 from pydrake.math import RigidTransform
-from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from leeps_drake.config import SceneConfig
 from leeps_drake.env_instance import PARK_Z, box_hull
 from leeps_drake.robot import add_a1, standing_positions
+from leeps_drake.scene import plant_config
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.generators import make_tile
 from leeps_drake.terrain.heightmap import FLOOR_SIZE, FLOOR_Z
@@ -38,9 +39,7 @@ class World:
     def __init__(self, robots: int, pool: int, scene: SceneConfig):
         ph = scene.physics
         builder = DiagramBuilder()
-        plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
-            time_step=ph.time_step, discrete_contact_approximation=ph.discrete_contact_approximation,
-            sap_near_rigid_threshold=ph.sap_near_rigid_threshold), builder)
+        plant, _ = AddMultibodyPlant(plant_config(ph), builder)
         props = ProximityProperties()
         AddContactMaterial(friction=CoulombFriction(ph.friction, ph.friction), properties=props)
         plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(

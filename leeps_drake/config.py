@@ -17,6 +17,7 @@ from leeps_drake.systems.pd_controller import PdConfig
 
 T = TypeVar("T")
 
+CONTACT_MODELS = ("point", "hydroelastic_with_fallback", "hydroelastic")
 TERRAIN_KINDS = ("flat", "rough", "slope", "stairs", "rock_jumbles", "stepping_stones", "tunnel",
                  "barrier", "gap", "log_bridge", "course")
 
@@ -33,6 +34,19 @@ class PhysicsConfig:
     # once penetrating, see README)
     sap_near_rigid_threshold: float = 0.1
     friction: float = 1.0  # [-] Coulomb friction of the terrain (the robot's is the same)
+    # MultibodyPlantConfig.contact_model. No geometry here has hydroelastic properties, so
+    # Drake's default "hydroelastic_with_fallback" computes every contact as a point pair anyway,
+    # after trying contact surfaces first: "point" gives bitwise the same states (100 steps of 16
+    # envs on all ten kinds) and steps the ten kinds 1.08x faster (paired in one process).
+    contact_model: str = "point"
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        if self.contact_model not in CONTACT_MODELS:
+            raise ValueError(f"unknown contact_model {self.contact_model!r}; known: "
+                             f"{', '.join(CONTACT_MODELS)}")
 
 
 @dataclass

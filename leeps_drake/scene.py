@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from leeps_drake.config import SceneConfig
+from leeps_drake.config import PhysicsConfig, SceneConfig
 from leeps_drake.robot import A1Handles, add_a1, standing_positions
 from leeps_drake.systems.pd_controller import PdController, add_pd_controller
 from leeps_drake.terrain.tile import Tile
@@ -55,14 +55,18 @@ def make_scene_tile(config: SceneConfig) -> Tile:
     return make_tile(t.kind, t.difficulty, np.random.default_rng(t.seed))
 
 
+def plant_config(physics: PhysicsConfig) -> MultibodyPlantConfig:
+    """The MultibodyPlantConfig of our physics settings (the env's, the benchmarks' bare plant)."""
+    return MultibodyPlantConfig(time_step=physics.time_step,
+                                discrete_contact_approximation=(
+                                    physics.discrete_contact_approximation),
+                                sap_near_rigid_threshold=physics.sap_near_rigid_threshold,
+                                contact_model=physics.contact_model)
+
+
 def add_plant(builder, config: SceneConfig):
     """The discrete SAP plant and its scene graph for config.physics (not finalized)."""
-    return AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=config.physics.time_step,
-                             discrete_contact_approximation=(
-                                 config.physics.discrete_contact_approximation),
-                             sap_near_rigid_threshold=config.physics.sap_near_rigid_threshold),
-        builder)
+    return AddMultibodyPlant(plant_config(config.physics), builder)
 
 
 def add_plant_and_robot(builder, config: SceneConfig):

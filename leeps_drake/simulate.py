@@ -6,12 +6,13 @@ serves it live. `--policy stand` holds the default pose; `--policy PATH` runs a 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from leeps_drake.config import TERRAIN_KINDS, PhysicsConfig, SceneConfig, TerrainConfig
+from leeps_drake.config import TERRAIN_KINDS, SceneConfig, TerrainConfig
 
 
 def parse_args(argv=None):
@@ -54,9 +55,8 @@ def run(args) -> dict:
         except ValueError as e:
             _fail(str(e))
     base_cfg = policy_ckpt.env_config.scene if policy_ckpt is not None else SceneConfig()
-    physics = base_cfg.physics if args.dt is None else PhysicsConfig(
-        time_step=args.dt, discrete_contact_approximation=(
-            base_cfg.physics.discrete_contact_approximation), friction=base_cfg.physics.friction)
+    physics = base_cfg.physics if args.dt is None else dataclasses.replace(
+        base_cfg.physics, time_step=args.dt)
     config = SceneConfig(physics=physics, pd=base_cfg.pd, terrain=terrain,
                          spawn_height=base_cfg.spawn_height)
     meshcat = None

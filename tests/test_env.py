@@ -71,6 +71,20 @@ def test_same_seed_same_rollout_different_seed_differs_and_all_finite():
     assert np.all(np.isfinite(rew_a))
 
 
+def test_point_contact_steps_exactly_as_drakes_hydroelastic_fallback():
+    """No geometry has hydroelastic properties, so the fallback's point pairs are ours exactly."""
+    cfg = small_config(kinds=("barrier", "tunnel", "stairs"), num_envs=3)
+    fallback = override_config(
+        cfg, "{scene: {physics: {contact_model: hydroelastic_with_fallback}}}")
+    assert cfg.scene.physics.contact_model == "point"
+    obs_a, rew_a, _ = rollout(cfg, 60)
+    obs_b, rew_b, _ = rollout(fallback, 60)
+    for oa, ob in zip(obs_a, obs_b):
+        for k in GROUPS:
+            np.testing.assert_array_equal(oa[k], ob[k], err_msg=k)
+    np.testing.assert_array_equal(rew_a, rew_b)
+
+
 def test_observation_shapes_and_documented_layouts():
     cfg = small_config(num_envs=3)
     env = LeepsEnv(cfg)
@@ -369,6 +383,7 @@ def test_serial_env_resumes_one_curriculum_part_and_refuses_a_workers_split():
     ("rewards: {bogus: 1.0}", "bogus"),
     ("curriculum: {kinds: [flat, lava]}", "lava"),
     ("scene: {physics: {time_stepp: 0.01}}", "time_stepp"),
+    ("scene: {physics: {contact_model: soft}}", "contact_model 'soft'"),
     ("rewards: {stall: -1.0", "--set overrides"),  # malformed YAML
 ])
 def test_bad_config_fails_with_one_clear_line(overrides, culprit):
