@@ -51,15 +51,20 @@ def rollout(config: EnvConfig, steps: int, action_seed: int = 7):
     return obs, np.array(rewards), np.array(dones)
 
 
-def test_same_seed_same_rollout_different_seed_differs_and_all_finite():
-    cfg = small_config(kinds=("flat", "barrier"))
-    obs_a, rew_a, done_a = rollout(cfg, 100)
-    obs_b, rew_b, done_b = rollout(cfg, 100)
-    for oa, ob in zip(obs_a, obs_b):
+def assert_same_rollouts(a, b):
+    """Two rollout() results equal bit for bit: every observation group, reward and done."""
+    for oa, ob in zip(a[0], b[0]):
         for k in GROUPS:
             np.testing.assert_array_equal(oa[k], ob[k], err_msg=k)
-    np.testing.assert_array_equal(rew_a, rew_b)
-    np.testing.assert_array_equal(done_a, done_b)
+    np.testing.assert_array_equal(a[1], b[1])
+    np.testing.assert_array_equal(a[2], b[2])
+
+
+def test_same_seed_same_rollout_different_seed_differs_and_all_finite():
+    cfg = small_config(kinds=("flat", "barrier"))
+    a = rollout(cfg, 100)
+    assert_same_rollouts(a, rollout(cfg, 100))
+    obs_a, rew_a, done_a = a
     assert done_a[:, 0].sum() == 1
     obs_c, rew_c, _ = rollout(small_config(kinds=("flat", "barrier"), seed=1), 100)
     assert not np.array_equal(obs_a[0]["factors"], obs_c[0]["factors"])  # randomization
@@ -77,12 +82,7 @@ def test_point_contact_steps_exactly_as_drakes_hydroelastic_fallback():
     fallback = override_config(
         cfg, "{scene: {physics: {contact_model: hydroelastic_with_fallback}}}")
     assert cfg.scene.physics.contact_model == "point"
-    obs_a, rew_a, _ = rollout(cfg, 60)
-    obs_b, rew_b, _ = rollout(fallback, 60)
-    for oa, ob in zip(obs_a, obs_b):
-        for k in GROUPS:
-            np.testing.assert_array_equal(oa[k], ob[k], err_msg=k)
-    np.testing.assert_array_equal(rew_a, rew_b)
+    assert_same_rollouts(rollout(cfg, 60), rollout(fallback, 60))
 
 
 def test_observation_shapes_and_documented_layouts():
