@@ -67,7 +67,9 @@ def preload_for(choice: str) -> str | None:
 def describe(choice: str) -> str:
     """One line for logs: what the workers spawned under `choice` will run on."""
     inherited = os.environ.get("LD_PRELOAD", "")
-    if choice == "auto" and inherited:
+    if choice == "auto" and inherited:  # passed on unchanged (spawning_with)
+        if "tcmalloc" in inherited:
+            return f"tcmalloc ({inherited})"
         return f"inherited LD_PRELOAD={inherited}"
     path = preload_for(choice)
     return f"tcmalloc ({path})" if path else "system malloc"
