@@ -4,8 +4,9 @@ Drake's SAP step builds and frees its problem every step: malloc 6.7%, free 4.7%
 3.4% of ``Simulator.AdvanceTo``'s py-spy samples on 16 flat envs. With tcmalloc preloaded the
 same 16 envs step 1.10-1.17x faster (benchmarks/results/malloc.txt: 12 pairs of processes run
 side by side, tcmalloc ahead in every one; equal pairs differ by 0.94-1.14x), and a training
-worker's 24 envs driven by the teacher 1.12-1.26x (4 pairs; physics and tile pouring gain most). The workers get it through ``LD_PRELOAD`` at spawn, so
-nothing changes in the learner's process, and no numbers change: only where memory comes from.
+worker's 24 envs driven by the teacher 1.12-1.26x (4 pairs; physics and tile pouring gain
+most). The workers get it through ``LD_PRELOAD`` at spawn, so nothing changes in the learner's
+process, and no numbers change: only where memory comes from.
 
 Choices (``TrainRunConfig.malloc``, ``ProcessVecEnv(malloc=...)``):
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from leeps_drake.env import EnvConfig, LeepsEnv
 from leeps_drake.symmetry import mirror_spec
-from leeps_drake.malloc import check as check_malloc
+from leeps_drake.malloc import preload_for
 from leeps_drake.malloc import spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
 
@@ -174,7 +174,7 @@ class ProcessVecEnv(WorkerPool):
 
     def __init__(self, config: EnvConfig, num_workers: int, malloc: str = "auto"):
         config.validate()  # here, not first inside a worker
-        check_malloc(malloc)
+        preload_for(malloc)  # a bad name or a missing tcmalloc fails before any allocation
         self.num_envs = config.num_envs
         self.parts = split_envs(config.num_envs, num_workers)
         probe = dataclasses.replace(config, num_envs=1)

@@ -1,10 +1,17 @@
 """The env workers' malloc: chosen at spawn through LD_PRELOAD, bad choices refused."""
 import multiprocessing as mp
 import os
+import sys
+from pathlib import Path
 
 import pytest
 
 from leeps_drake import malloc
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+from training import train  # noqa: E402
 
 
 def _maps_have_tcmalloc(q):
@@ -23,7 +30,8 @@ def _child_has_tcmalloc(choice: str) -> bool:
 
 
 def test_unknown_malloc_is_an_error():
-    with pytest.raises(ValueError, match="unknown malloc 'jemalloc'; known: auto, tcmalloc, system"):
+    with pytest.raises(ValueError,
+                       match="unknown malloc 'jemalloc'; known: auto, tcmalloc, system"):
         malloc.check("jemalloc")
 
 
@@ -57,10 +65,14 @@ def test_tcmalloc_child_runs_on_tcmalloc(monkeypatch):
 
 
 def test_train_config_refuses_an_unknown_malloc(tmp_path):
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from training import train
     with pytest.raises(SystemExit, match="unknown malloc 'fast'"):
-        train.main(["--config", str(Path(__file__).resolve().parents[1] / "training/configs/smoke.yaml"),
+        train.main(["--config", str(REPO / "training/configs/smoke.yaml"),
                     "--run-dir", str(tmp_path / "x"), "--set", "{malloc: fast}"])
+
+
+def test_train_refuses_a_missing_tcmalloc_before_writing_the_run(tmp_path, monkeypatch):
+    monkeypatch.setattr(malloc, "TCMALLOC_PATHS", ("/nonexistent/libtcmalloc_minimal.so.4",))
+    with pytest.raises(SystemExit, match="libtcmalloc-minimal4"):
+        train.main(["--config", str(REPO / "training/configs/smoke.yaml"),
+                    "--run-dir", str(tmp_path / "x"), "--set", "{malloc: tcmalloc}"])
+    assert not (tmp_path / "x").exists()

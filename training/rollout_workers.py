@@ -15,7 +15,7 @@ import multiprocessing as mp
 import numpy as np
 import torch
 
-from leeps_drake.malloc import check as check_malloc
+from leeps_drake.malloc import preload_for
 from leeps_drake.malloc import spawning_with
 from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
 
@@ -120,7 +120,7 @@ class ChunkedRolloutWorkers(WorkerPool):
                  num_actions: int, override_sizes: dict[str, int], groups, *,
                  action_bounds: np.ndarray | None = None, mirror: dict | None = None,
                  malloc: str = "auto"):
-        check_malloc(malloc)
+        preload_for(malloc)  # a bad name or a missing tcmalloc fails before any allocation
         self.num_envs, self.num_actions = num_envs, num_actions
         if action_bounds is not None:  # the optional BatchedEnv attribute, for PPO's bounds loss
             self.action_bounds = np.asarray(action_bounds, dtype=float)
