@@ -100,6 +100,9 @@ EPISODE_FIELDS = {
     "z_end": "[m] base z at the end",
     "speed_end": "[m/s] horizontal base speed at the end",
     "speed_max": "[m/s] peak horizontal base speed over the episode, its end included",
+    "speed_approach": "[m/s] mean horizontal base speed of the states with the base x in "
+                      "[1.0, 1.5) m, the last 0.5 m before the first obstacle (None if never "
+                      "there): how fast the robot met it",
     "roll_max": "[rad] peak |Euler roll|, likewise",
     "pitch_max": "[rad] peak |Euler pitch|, likewise",
     "roll_mean": "[rad] mean Euler roll (signed) of the states before each step (the end "
@@ -128,6 +131,7 @@ class _EpisodeTrack:
         self.steps = np.zeros(n, int)
         self.peak = np.zeros((n, 3))  # speed, |roll|, |pitch|
         self.tilt_sum = np.zeros((n, 2))  # signed roll, pitch summed over the steps
+        self.approach = np.zeros((n, 2))  # speed summed, states counted with x in APPROACH
 
     @staticmethod
     def _now(q, v) -> np.ndarray:
@@ -136,9 +140,15 @@ class _EpisodeTrack:
         roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
         return np.stack([np.linalg.norm(v[:, 3:5], axis=1), roll, pitch], axis=1)
 
+    APPROACH = (1.0, 1.5)  # [m] base x (tile frame) of the last 0.5 m before the obstacle
+
     def before_step(self, env):
         now = self._now(env.q_full, env.v_full)
         self.tilt_sum += now[:, 1:]
+        x = env.q_full[:, 4]
+        near = (x >= self.APPROACH[0]) & (x < self.APPROACH[1])
+        self.approach[:, 0] += np.where(near, now[:, 0], 0.0)
+        self.approach[:, 1] += near
         np.maximum(self.peak, np.abs(now), out=self.peak)
         self.steps += 1
 
@@ -151,6 +161,8 @@ class _EpisodeTrack:
         speed, roll, pitch = np.maximum(self.peak[i], now)
         roll_mean, pitch_mean = self.tilt_sum[i] / max(self.steps[i], 1)
         mu, ms, lat, mass = (float(f[i]) for f in self.factors)
+        total, count = self.approach[i]
+        approach = total / count if count else None
         return {"kind": kind, "difficulty": difficulty, "success": bool(env.last_success[i]),
                 "ended": reasons[env.last_end_reason[i]],
                 "traversed": _finite(env.last_traversed[i]),
@@ -158,6 +170,7 @@ class _EpisodeTrack:
                 "t_end": round(float(self.steps[i] * env.cfg.control_dt), 6),
                 "x_end": _finite(q[0, 4]), "z_end": _finite(q[0, 6]),
                 "speed_end": _finite(now[0]), "speed_max": _finite(speed),
+                "speed_approach": None if approach is None else _finite(approach),
                 "roll_max": _finite(roll), "pitch_max": _finite(pitch),
                 "roll_mean": _finite(roll_mean), "pitch_mean": _finite(pitch_mean),
                 "friction": mu, "motor_strength": ms, "latency": int(lat), "added_mass": mass}

@@ -35,3 +35,23 @@ def test_episode_record_mean_roll_is_a_constant_lean():
     assert row["roll_mean"] == pytest.approx(0.22)
     assert row["pitch_mean"] == pytest.approx(0.0, abs=1e-12)
     assert row["roll_max"] == pytest.approx(0.3) and row["t_end"] == pytest.approx(0.1)
+
+
+def test_episode_record_approach_speed_is_the_mean_before_the_obstacle():
+    """States at x = 0.5, 1.1, 1.4, 1.6 m moving at 1, 2, 3, 4 m/s: speed_approach is the mean
+    over the two states in [1.0, 1.5) m, 2.5 m/s; an env never there records None."""
+    n = 2
+    env = SimpleNamespace(num_envs=n, friction=np.ones(n), motor_strength=np.ones((n, 12)),
+                          latency=np.zeros(n, int), added_mass=np.zeros(n),
+                          q_full=np.zeros((n, 19)), v_full=np.zeros((n, 18)),
+                          cfg=SimpleNamespace(control_dt=0.02))
+    env.q_full[:, 0] = 1.0  # identity quaternion
+    track = evaluate_mod._EpisodeTrack(env)
+    for x, speed in [(0.5, 1.0), (1.1, 2.0), (1.4, 3.0), (1.6, 4.0)]:
+        env.q_full[0, 4], env.v_full[0, 3] = x, speed
+        track.before_step(env)
+    env.last_end_state = np.concatenate([env.q_full, env.v_full], axis=1)
+    env.last_success, env.last_end_reason = np.zeros(n, bool), np.zeros(n, int)
+    env.last_traversed, env.last_distance = np.ones(n), np.ones(n)
+    assert track.row(env, 0, "barrier", 0.2, END_REASONS)["speed_approach"] == pytest.approx(2.5)
+    assert track.row(env, 1, "barrier", 0.2, END_REASONS)["speed_approach"] is None
