@@ -7,6 +7,7 @@ env:
       discrete_contact_approximation: sap
       sap_near_rigid_threshold: 0.1
       friction: 1.0
+      contact_model: point
     pd:
       kp: 40.0
       kd: 1.0
@@ -223,4 +224,5 @@ teacher:
 iterations: 100000
 workers: 2
 rollout: chunked
+malloc: auto
 plot_every: 500
