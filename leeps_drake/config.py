@@ -37,7 +37,8 @@ class PhysicsConfig:
     # MultibodyPlantConfig.contact_model. No geometry here has hydroelastic properties, so
     # Drake's default "hydroelastic_with_fallback" computes every contact as a point pair anyway,
     # after trying contact surfaces first: "point" gives bitwise the same states (100 steps of 16
-    # envs on all ten kinds) and steps the ten kinds 1.08x faster (paired in one process).
+    # envs on all ten kinds) and steps the ten kinds 1.08x faster (paired in one process;
+    # benchmarks/results/contact_model.txt).
     contact_model: str = "point"
 
     def __post_init__(self):

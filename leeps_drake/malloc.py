@@ -2,8 +2,8 @@
 
 Drake's SAP step builds and frees its problem every step: malloc 6.7%, free 4.7% and calloc
 3.4% of ``Simulator.AdvanceTo``'s py-spy samples on 16 flat envs. With tcmalloc preloaded the
-same 16 envs step 1.10-1.17x faster (benchmarks/results/malloc.txt: 12 pairs of processes run
-side by side, tcmalloc ahead in every one; equal pairs differ by 0.94-1.14x), and a training
+same 16 envs step 1.10-1.29x faster, median 1.15x (benchmarks/results/malloc.txt: 12 pairs of
+processes run side by side, tcmalloc ahead in every one; equal pairs differ by 0.94-1.14x), and a training
 worker's 24 envs driven by the teacher 1.12-1.26x (4 pairs; physics and tile pouring gain
 most). The workers get it through ``LD_PRELOAD`` at spawn, so nothing changes in the learner's
 process, and no numbers change: only where memory comes from.
@@ -66,15 +66,22 @@ def preload_for(choice: str) -> str | None:
     return path
 
 
+def _wanted(choice: str) -> str | None:
+    """The LD_PRELOAD that processes started under `choice` get: under "auto" an inherited one
+    passes on unchanged; otherwise `choice`'s library, or None (the system malloc)."""
+    inherited = os.environ.get("LD_PRELOAD")
+    if choice == "auto" and inherited:
+        check(choice)
+        return inherited
+    return preload_for(choice)
+
+
 def describe(choice: str) -> str:
     """One line for logs: what the workers spawned under `choice` will run on."""
-    inherited = os.environ.get("LD_PRELOAD", "")
-    if choice == "auto" and inherited:  # passed on unchanged (spawning_with)
-        if "tcmalloc" in inherited:
-            return f"tcmalloc ({inherited})"
-        return f"inherited LD_PRELOAD={inherited}"
-    path = preload_for(choice)
-    return f"tcmalloc ({path})" if path else "system malloc"
+    want = _wanted(choice)
+    if not want:
+        return "system malloc"
+    return f"tcmalloc ({want})" if "tcmalloc" in want else f"inherited LD_PRELOAD={want}"
 
 
 @contextlib.contextmanager
@@ -84,12 +91,9 @@ def spawning_with(choice: str):
     Only ``LD_PRELOAD`` of this process's environment changes, and only for the block.
     """
     before = os.environ.get("LD_PRELOAD")
-    if choice == "auto" and before:
-        yield
-        return
-    path = preload_for(choice)
-    if path:
-        os.environ["LD_PRELOAD"] = path
+    want = _wanted(choice)
+    if want:
+        os.environ["LD_PRELOAD"] = want
     else:
         os.environ.pop("LD_PRELOAD", None)
     try:
@@ -103,15 +107,12 @@ def spawning_with(choice: str):
 
 def reexec_with(choice: str) -> None:
     """Restarts this script's process (same command line) on `choice`'s malloc, for benchmarks
-    whose own process must run on the same allocator as its workers. Returns when already so."""
-    check(choice)
-    want = preload_for(choice) or ""
-    have = os.environ.get("LD_PRELOAD", "")
-    if choice == "auto" and have:
+    whose own process must run on the same allocator as its workers. Returns when already so
+    (after the restart, LD_PRELOAD is what `choice` wants)."""
+    want = _wanted(choice) or ""
+    if os.environ.get("LD_PRELOAD", "") == want:
         return
-    if have == want or os.environ.get("LEEPS_MALLOC_REEXEC") == choice:
-        return
-    env = dict(os.environ, LEEPS_MALLOC_REEXEC=choice)
+    env = dict(os.environ)
     if want:
         env["LD_PRELOAD"] = want
     else:

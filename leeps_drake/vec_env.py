@@ -17,8 +17,7 @@ import numpy as np
 
 from leeps_drake.env import EnvConfig, LeepsEnv
 from leeps_drake.symmetry import mirror_spec
-from leeps_drake.malloc import preload_for
-from leeps_drake.malloc import spawning_with
+from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
 
 

@@ -45,7 +45,13 @@ def test_tcmalloc_missing_is_an_error_and_auto_falls_back(monkeypatch, capsys):
 
 
 def test_spawning_with_restores_the_environment(monkeypatch):
-    monkeypatch.delenv("LD_PRELOAD", raising=False)
+    monkeypatch.setenv("LD_PRELOAD", "/opt/mine/libmymalloc.so")
+    with malloc.spawning_with("system"):
+        assert "LD_PRELOAD" not in os.environ
+    assert os.environ["LD_PRELOAD"] == "/opt/mine/libmymalloc.so"
+    with malloc.spawning_with("auto"):  # a user's own preload passes on unchanged
+        assert os.environ["LD_PRELOAD"] == "/opt/mine/libmymalloc.so"
+    monkeypatch.delenv("LD_PRELOAD")
     with malloc.spawning_with("system"):
         assert "LD_PRELOAD" not in os.environ
     assert "LD_PRELOAD" not in os.environ

@@ -15,8 +15,7 @@ import multiprocessing as mp
 import numpy as np
 import torch
 
-from leeps_drake.malloc import preload_for
-from leeps_drake.malloc import spawning_with
+from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
 
 

@@ -32,8 +32,8 @@ if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
 from leeps_drake.config import dump_config, load_config  # noqa: E402
 from leeps_drake.env import EnvConfig  # noqa: E402
 from leeps_drake.malloc import check as check_malloc  # noqa: E402
-from leeps_drake.malloc import preload_for  # noqa: E402
 from leeps_drake.malloc import describe as describe_malloc  # noqa: E402
+from leeps_drake.malloc import preload_for  # noqa: E402
 from training.train_config import TeacherTrainConfig  # noqa: E402
 
 
@@ -51,7 +51,7 @@ class TrainRunConfig:
     rollout: str = "chunked"
     # The worker processes' malloc (leeps_drake/malloc.py): "auto" (tcmalloc if installed, else
     # the system's), "tcmalloc" or "system". Drake's SAP step allocates every step; on tcmalloc
-    # 16 envs step 1.10-1.17x faster (benchmarks/results/malloc.txt). Results do not change.
+    # 16 envs step 1.10-1.29x faster (benchmarks/results/malloc.txt). Results do not change.
     malloc: str = "auto"
     # [iterations] between learning-curve PNG refreshes. The plot stalls the learner and the
     # workers: `python -m training.plots` took 5.3 s (imports included) on a 6000-iteration
