@@ -34,6 +34,14 @@ def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
     return s
 
 
+def _as_arrays(weights: dict) -> dict:
+    """Each module's state dict as numpy arrays, which pickle inline. A torch tensor sent
+    through a Pipe goes as a shared file descriptor, one connection and handshake per tensor
+    (45 here): 15.6 ms per worker per iteration against 3.2 ms for the arrays (the teacher's
+    310k parameters, a Pipe to a spawned process, the run training beside it)."""
+    return {m: {k: v.numpy() for k, v in sd.items()} for m, sd in weights.items()}
+
+
 def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args):
     torch.set_num_threads(1)
     from training.normalizer import ObservationNormalizer
@@ -61,11 +69,11 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
             cmd, payload = conn.recv()
             if cmd == "collect":
                 weights, norm_state, iteration, T = payload
-                ac.load_state_dict(weights["actor_critic"])
-                if est is not None:
-                    est.load_state_dict(weights["estimator"])
-                if adapt is not None:
-                    adapt.load_state_dict(weights["adaptation"])
+                for module, key in ((ac, "actor_critic"), (est, "estimator"),
+                                    (adapt, "adaptation")):
+                    if module is not None:
+                        module.load_state_dict({k: torch.from_numpy(v)
+                                                for k, v in weights[key].items()})
                 if norm_state is not None:
                     normalizer.load_state_dict(norm_state)
                 infos_per_step = []
@@ -147,8 +155,9 @@ class ChunkedRolloutWorkers(WorkerPool):
 
     def collect(self, weights, normalizer_state, iteration: int):
         """Runs one chunk on every worker; returns (per-step merged infos, override names)."""
+        arrays = _as_arrays(weights)
         for c in self._conns:
-            c.send(("collect", (weights, normalizer_state, iteration, self.T)))
+            c.send(("collect", (arrays, normalizer_state, iteration, self.T)))
         replies = [c.recv() for c in self._conns]
         steps = []
         for t in range(self.T):
