@@ -3,8 +3,8 @@
 env:
   # 48 from runs/teacher2 iteration 49830 (40 before): the 8 new envs go to the barrier (+4),
   # the stepping stones (+2) and the stairs (+2); every other kind keeps its number of envs
-  # (kind_weights).
-  num_envs: 48
+  # (kind_weights). 56 from iteration 60319: the 8 new go to the gap (+4) and the tunnel (+4).
+  num_envs: 56
   seed: 0
   # scan: the defaults (ScanDotConfig). From runs/teacher2 iteration 38890 they include 6 apex
   # dots behind the base (scan_dots._apex_rear_grid: 33 apex dots, 27 before), added to the
@@ -92,7 +92,15 @@ env:
     # barrier's mean level had sat at 1.2-1.4 and the stones' at 2.0-2.1 over 43243-49466
     # (6200 iterations, report --level-window 500) on 2 envs each per worker; stairs is the
     # thinnest of the goal cells (0.81-0.84 at d = 0.5 at 42960).
-    kind_weights: {flat: 0.5, stairs: 2.0, barrier: 2.0, stepping_stones: 1.5}
+    # From runs/teacher2 iteration 60319, of 28 envs per worker: the gap and the tunnel 4 each
+    # (2 before), every other kind as before. Over 49830-60318 the kinds that got more envs at
+    # 49830 rose (mean level, first -> last 500 iterations: barrier 1.3 -> 1.5, stones 2.2 ->
+    # 2.9, stairs 6.6 -> 6.8) and the two left at 2 per worker did not (gap 1.9 -> 1.8-2.1,
+    # tunnel 5.6 -> 4.2-4.5); at 60100 the gap at d = 0.22 succeeded 10 of 16 (training.trace:
+    # in 5 of the 6 failures the front feet got across and a hind foot dropped into the pit,
+    # in 1 a front foot did).
+    kind_weights: {flat: 0.5, stairs: 2.0, barrier: 2.0, stepping_stones: 1.5, gap: 2.0,
+                   tunnel: 2.0}
     num_levels: 10
     max_init_level: 0
     # From iteration 26455 a fall past 60 % of the course demotes instead of promoting. Stairs
