@@ -1,5 +1,5 @@
 env:
-  num_envs: 48
+  num_envs: 56
   seed: 0
   scene:
     physics:
@@ -110,8 +110,10 @@ env:
     kind_weights:
       barrier: 2.0
       flat: 0.5
+      gap: 2.0
       stairs: 2.0
       stepping_stones: 1.5
+      tunnel: 2.0
     eval_difficulty: -1.0
     promote_failed: false
   depth_enabled: false

@@ -97,8 +97,8 @@ env:
     # 49830 rose (mean level, first -> last 500 iterations: barrier 1.3 -> 1.5, stones 2.2 ->
     # 2.9, stairs 6.6 -> 6.8) and the two left at 2 per worker did not (gap 1.9 -> 1.8-2.1,
     # tunnel 5.6 -> 4.2-4.5); at 60100 the gap at d = 0.22 succeeded 10 of 16 (training.trace:
-    # in 5 of the 6 failures the front feet got across and a hind foot dropped into the pit,
-    # in 1 a front foot did).
+    # in 4 of the 6 failures the front feet got across and the hind feet dropped into the pit,
+    # in 1 a leap landed a front and a hind foot short of the far edge, in 1 a front foot went in).
     kind_weights: {flat: 0.5, stairs: 2.0, barrier: 2.0, stepping_stones: 1.5, gap: 2.0,
                    tunnel: 2.0}
     num_levels: 10
