@@ -343,3 +343,32 @@ def test_trace_records_every_state_of_evaluate_s_episodes(smoke_run, tmp_path, c
     with pytest.raises(SystemExit, match="unknown terrain kind 'stairz'"):
         trace.main(["--policy", str(smoke_run / "last.pt"), "--kind", "stairz",
                     "--difficulty", "0.5"])
+
+
+def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path):
+    """The promotion suite on the smoke checkpoint (two one-episode groups): it writes what
+    evaluate.py and training.gait write, skips groups already there, and the same policy under
+    two tags is even in every group; a tag with no outputs is one clear error."""
+    import json
+
+    from training import promotion
+    suite = [("flat", ["--kinds", "flat", "--difficulties", "0", "--episodes", "1"]),
+             ("rough", ["--kinds", "rough", "--difficulties", "0.5", "--episodes", "1"])]
+    gait = ["--kind", "flat", "--envs", "1", "--seconds", "1.0"]
+    policy = smoke_run / "last.pt"
+    for tag in ("a", "b"):
+        promotion.run_suite(policy, tag, tmp_path, suite=suite, gait_args=gait, num_envs=1)
+    for name in ("eval_a_flat.json", "eval_a_flat.md", "eval_a_flat_episodes.jsonl",
+                 "eval_b_rough.json", "gait_a.json", "gait_a.md"):
+        assert (tmp_path / name).is_file(), name
+    assert "| flat | 0.00 | 1 |" in (tmp_path / "eval_a_flat.md").read_text()
+    first = (tmp_path / "eval_a_rough.json").stat().st_mtime_ns
+    promotion.run_suite(policy, "a", tmp_path, suite=suite, gait_args=gait, num_envs=1)
+    assert (tmp_path / "eval_a_rough.json").stat().st_mtime_ns == first  # not run again
+    table, ok = promotion.compare(tmp_path, "a", "b", suite=suite)
+    assert ok and "| flat (1) |" in table and "m/s" in table
+    success = json.loads((tmp_path / "eval_a_flat.json").read_text())["results"][0]["success"]
+    assert promotion.group_success(tmp_path, "a", "flat")[:2] == (success, 1)
+    with pytest.raises(SystemExit, match="promotion.py: error: no eval_c_goal32.json"):
+        promotion.main(["--tag", "c", "--against", "a", "--dir", str(tmp_path),
+                        "--compare-only"])

@@ -1,0 +1,135 @@
+"""The promotion check of a teacher checkpoint: the evaluation suite, then a table against another.
+
+    python -m training.promotion --policy COPY_OF_LAST.pt --tag 61000 [--against 52380]
+        [--dir runs/teacher2] [--compare-only]
+
+Runs in DIR, with `training/evaluate.py` (deterministic policy, 8 envs at a time) and
+`training.gait`, the groups that runs/teacher2 promotes teacher.pt by:
+
+    eval_TAG_goal32            rough, slope, stairs at d = 0.5, 32 episodes
+    eval_TAG_goal32_seed1123   the same on fresh episodes (--seed 1123)
+    eval_TAG_tunnel            tunnel at d = 0.333, 0.444, 0.5, 16 episodes
+    eval_TAG_parkour           stepping stones, barrier, gap at d = 0.111, 0.222, 16 episodes
+    eval_TAG_grid              the checkpoint's kinds at d = 0, 0.5, 1, 16 episodes
+    gait_TAG                   flat ground, 8 episodes (not a group: printed beside)
+
+each as evaluate.py writes them (.json, .md, _episodes.jsonl). A group whose .json is already
+there is not run again, so an interrupted check goes on where it stopped. Then it prints, per
+group, the summed success of TAG and of AGAINST (read from the same files of that tag) and
+whether TAG is even or better in every group: the rule for promoting it. `--compare-only`
+reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the file a running
+training rewrites.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+from pathlib import Path
+
+# (group, evaluate.py arguments); every group runs 8 envs at a time.
+SUITE: list[tuple[str, list[str]]] = [
+    ("goal32", ["--kinds", "rough,slope,stairs", "--difficulties", "0.5", "--episodes", "32"]),
+    ("goal32_seed1123", ["--kinds", "rough,slope,stairs", "--difficulties", "0.5",
+                         "--episodes", "32", "--seed", "1123"]),
+    ("tunnel", ["--kinds", "tunnel", "--difficulties", "0.333,0.444,0.5", "--episodes", "16"]),
+    ("parkour", ["--kinds", "stepping_stones,barrier,gap", "--difficulties", "0.111,0.222",
+                 "--episodes", "16"]),
+    ("grid", ["--difficulties", "0,0.5,1", "--episodes", "16"]),
+]
+GAIT_ARGS = ["--kind", "flat"]
+
+
+def _write_stdout_of(fn, argv: list[str], path: Path) -> None:
+    """fn(argv) with its stdout going to `path` (written under a temporary name, then moved)."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f, contextlib.redirect_stdout(f):
+        fn(argv)
+    tmp.replace(path)
+
+
+def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT_ARGS,
+              num_envs: int = 8) -> None:
+    """Every group of `suite` (and the gait) not yet in out_dir, as evaluate.py writes it."""
+    from training import evaluate, gait
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for group, args in suite:
+        stem = out_dir / f"eval_{tag}_{group}"
+        if stem.with_suffix(".json").is_file():
+            continue
+        print(f"promotion: {group}", flush=True)
+        _write_stdout_of(evaluate.main, ["--policy", str(policy), *args, "--num-envs",
+                                         str(num_envs), "--out", str(stem) + ".json",
+                                         "--episodes-out", str(stem) + "_episodes.jsonl"],
+                         stem.with_suffix(".md"))
+    gait_json = out_dir / f"gait_{tag}.json"
+    if not gait_json.is_file():
+        print("promotion: gait", flush=True)
+        _write_stdout_of(gait.main, ["--policy", str(policy), *gait_args, "--out",
+                                     str(gait_json)], out_dir / f"gait_{tag}.md")
+
+
+def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int, int | None]:
+    """(summed success over the group's cells, number of cells, the checkpoint's iteration)."""
+    path = out_dir / f"eval_{tag}_{group}.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no {path.name} in {out_dir} (run the check for tag {tag} "
+                                "first)")
+    data = json.loads(path.read_text())
+    return (sum(r["success"] for r in data["results"]), len(data["results"]),
+            data.get("iteration"))
+
+
+def compare(out_dir: Path, tag: str, against: str, suite=SUITE) -> tuple[str, bool]:
+    """A markdown table of the groups' summed successes, and whether `tag` is even or better
+    than `against` in every group."""
+    lines = [f"| group (cells) | {tag} | {against} |", "|---|---|---|"]
+    even_or_better = True
+    for group, _ in suite:
+        a, n, _ = group_success(out_dir, tag, group)
+        b, m, _ = group_success(out_dir, against, group)
+        if n != m:
+            raise ValueError(f"group {group}: {tag} has {n} cells, {against} {m}")
+        even_or_better &= a >= b - 1e-9
+        lines.append(f"| {group} ({n}) | {a:.2f} | {b:.2f} |")
+    gaits = []
+    for t in (tag, against):
+        path = out_dir / f"gait_{t}.json"
+        if path.is_file():
+            g = json.loads(path.read_text())
+            gaits.append(f"{g['forward_speed']:.2f} m/s, roll {g['roll_mean']:+.2f}, mirror "
+                         f"error {g['mirror_error']:.2f}")
+        else:
+            gaits.append("--")
+    lines.append(f"| gait on flat | {gaits[0]} | {gaits[1]} |")
+    return "\n".join(lines), even_or_better
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", type=Path, default=None, help="checkpoint to evaluate")
+    ap.add_argument("--tag", required=True, help="name of its outputs (eval_TAG_*)")
+    ap.add_argument("--against", default=None, help="tag of the outputs to compare with")
+    ap.add_argument("--dir", type=Path, default=Path("runs/teacher2"),
+                    help="where the outputs are written and read")
+    ap.add_argument("--compare-only", action="store_true", help="run nothing, only compare")
+    args = ap.parse_args(argv)
+    if not args.compare_only:
+        if args.policy is None:
+            raise SystemExit("promotion.py: error: --policy is needed unless --compare-only")
+        if not args.policy.is_file():
+            raise SystemExit(f"promotion.py: error: policy file {args.policy} does not exist")
+        run_suite(args.policy, args.tag, args.dir)
+    if args.against is not None:
+        try:
+            table, ok = compare(args.dir, args.tag, args.against)
+        except (FileNotFoundError, ValueError) as e:
+            raise SystemExit(f"promotion.py: error: {e}")
+        print(table)
+        print(f"{args.tag} is {'even or better' if ok else 'NOT even or better'} than "
+              f"{args.against} in every group")
+    return 0
+
+
+if __name__ == "__main__":
+    main()
