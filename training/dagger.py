@@ -24,6 +24,7 @@ from leeps_drake.policies.depth_backbone import DepthBackboneConfig, mask_hidden
 from leeps_drake.policies.student import StudentPolicy
 from training.checkpoint import dataclass_from_dict, load_checkpoint, rng_state, save_checkpoint
 from training.interface import BatchedEnv
+from training.optim import adam, load_state
 from training.teacher import Teacher, build_teacher
 from training.train_config import TeacherTrainConfig
 
@@ -65,7 +66,7 @@ class DaggerTrainer:
         if cfg.train_estimator and student.estimator is not None:
             params += list(student.estimator.parameters())
         self.params = params
-        self.optimizer = torch.optim.Adam(params, lr=cfg.learning_rate)
+        self.optimizer = adam(params, cfg.learning_rate)
 
     def update(self, window: DaggerWindow) -> dict[str, float]:
         """One gradient step on the window (BPTT through the GRU)."""
@@ -109,7 +110,7 @@ class DaggerTrainer:
         return {"optimizer": self.optimizer.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
-        self.optimizer.load_state_dict(state["optimizer"])
+        load_state(self.optimizer, state["optimizer"])
 
 
 def student_payload(student: StudentPolicy, trainer: DaggerTrainer, teacher: Teacher,

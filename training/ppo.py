@@ -24,6 +24,7 @@ from leeps_drake.policies.actor_critic import TeacherActorCritic
 from leeps_drake.policies.adaptation import AdaptationModule
 from leeps_drake.policies.estimator import Estimator
 from training.mirror import ObservationMirror
+from training.optim import adam, load_state
 from training.storage import RolloutStorage
 
 
@@ -176,12 +177,11 @@ class PPO:
             self.mirror = ObservationMirror(mirror, obs_sizes, actor_critic.input_groups(),
                                             actor_critic.num_actions)
         self.learning_rate = cfg.learning_rate
-        self.optimizer = torch.optim.Adam(actor_critic.parameters(), lr=cfg.learning_rate)
-        self.estimator_optimizer = (torch.optim.Adam(estimator.parameters(),
-                                                     lr=cfg.estimator_learning_rate)
+        self.optimizer = adam(actor_critic.parameters(), cfg.learning_rate)
+        self.estimator_optimizer = (adam(estimator.parameters(), cfg.estimator_learning_rate)
                                     if estimator is not None else None)
-        self.adaptation_optimizer = (torch.optim.Adam(adaptation.parameters(),
-                                                      lr=cfg.roa.adaptation_learning_rate)
+        self.adaptation_optimizer = (adam(adaptation.parameters(),
+                                          cfg.roa.adaptation_learning_rate)
                                      if cfg.roa.enabled else None)
 
     def override_sizes(self) -> dict[str, int]:
@@ -349,12 +349,12 @@ class PPO:
     def load_state_dict(self, state: dict) -> None:
         """Restores the optimizers and the adapted learning rate (not the config's initial one);
         with a fixed schedule the config's rate applies, so a resume can change it."""
-        self.optimizer.load_state_dict(state["optimizer"])
+        load_state(self.optimizer, state["optimizer"])
         self.learning_rate = (float(state["learning_rate"]) if self.cfg.schedule == "adaptive"
                               else self.cfg.learning_rate)
         for group in self.optimizer.param_groups:
             group["lr"] = self.learning_rate
         if self.estimator_optimizer is not None:
-            self.estimator_optimizer.load_state_dict(state["estimator_optimizer"])
+            load_state(self.estimator_optimizer, state["estimator_optimizer"])
         if self.adaptation_optimizer is not None:
-            self.adaptation_optimizer.load_state_dict(state["adaptation_optimizer"])
+            load_state(self.adaptation_optimizer, state["adaptation_optimizer"])
