@@ -7,8 +7,8 @@ import torch
 def adam(params, lr: float) -> torch.optim.Adam:
     """Adam with fused=True: one kernel over every tensor instead of torch's per-tensor Python
     loop (the teacher's 31 actor-critic tensors: 0.32 ms per step against 1.43 ms for the
-    default, 0.94 ms for foreach; /tmp script of 2026-12-18, 1 thread, training beside it).
-    The same update rule; the rounding of its floating-point operations differs."""
+    default, 0.94 ms for foreach; benchmarks/results/ppo_update.txt). The same update rule;
+    the rounding of its floating-point operations differs (3e-8 after 10 steps)."""
     return torch.optim.Adam(params, lr=lr, fused=True)
 
 
