@@ -57,6 +57,22 @@ def _end_to_end(cols) -> list[str]:
             f"{samples / wall:.0f} samples/s (learn() was {learn / wall:.0%} of it)"]
 
 
+def _worker_balance(cols) -> list[str]:
+    """From the rollout workers' own chunk times (worker_busy_max/min, where logged): how
+    long the slowest and the fastest worker took per iteration, and the share of the
+    collection the fastest one waited for the slowest."""
+    hi, lo = cols.get("worker_busy_max"), cols.get("worker_busy_min")
+    if hi is None or lo is None:
+        return []
+    ok = np.isfinite(hi) & np.isfinite(lo) & (hi > 0)
+    if not ok.any():
+        return []
+    wait = np.sum(hi[ok] - lo[ok]) / np.sum(cols["collection_time"][ok])
+    return [f"rollout workers over {ok.sum()} iterations: the slowest took {np.median(hi[ok]):.3f} s "
+            f"per chunk, the fastest {np.median(lo[ok]):.3f} s (medians); the fastest waited "
+            f"{wait:.0%} of the collection time"]
+
+
 def _mean_or_dash(values) -> str:
     finite = np.asarray(values)[np.isfinite(values)]
     return f"{finite.mean():.1f}" if len(finite) else "--"
@@ -98,6 +114,7 @@ def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = 
         f"wall time share: collection {collect / (collect + update):.0%}, "
         f"PPO update {update / (collect + update):.0%}",
         *_end_to_end(cols),
+        *_worker_balance(cols),
         *([f"{paused.sum()} paused iteration(s): {excess[-1] / 60:.1f} min taken out"]
           if paused.any() else []),
         f"success = trailing mean over {window} iterations with episodes of that kind",

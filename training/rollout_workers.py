@@ -11,6 +11,7 @@ into its RolloutStorage and runs PPO while the workers wait. A Ray or cluster ba
 the same `collect` / `curriculum_state` / `load_curriculum_state` / `close` methods.
 """
 import multiprocessing as mp
+import time
 
 import numpy as np
 import torch
@@ -68,6 +69,7 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
         while True:
             cmd, payload = conn.recv()
             if cmd == "collect":
+                started = time.perf_counter()
                 weights, norm_state, iteration, T = payload
                 for module, key in ((ac, "actor_critic"), (est, "estimator"),
                                     (adapt, "adaptation")):
@@ -110,7 +112,7 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                         for g in groups:
                             np.copyto(obs_np[g], raw[g])
                     a["last_values"][:] = ac.value(obs_t).numpy()
-                conn.send((infos_per_step, sorted(ovr)))
+                conn.send((infos_per_step, sorted(ovr), time.perf_counter() - started))
             elif cmd == "close":
                 break
             else:
@@ -154,15 +156,17 @@ class ChunkedRolloutWorkers(WorkerPool):
             self._procs.append(p)
 
     def collect(self, weights, normalizer_state, iteration: int):
-        """Runs one chunk on every worker; returns (per-step merged infos, override names)."""
+        """Runs one chunk on every worker; returns (per-step merged infos, override names).
+        Each worker's seconds from the command to its reply are left in `busy_seconds`."""
         arrays = _as_arrays(weights)
         for c in self._conns:
             c.send(("collect", (arrays, normalizer_state, iteration, self.T)))
         replies = [c.recv() for c in self._conns]
+        self.busy_seconds = [busy for _, _, busy in replies]
         steps = []
         for t in range(self.T):
             episode, counts, log, log_n = {}, {}, {}, {}
-            for infos, _ in replies:
+            for infos, _, _ in replies:
                 ep, k, lg = infos[t]
                 for name, v in ep.items():
                     episode[name] = episode.get(name, 0.0) + v * k

@@ -244,6 +244,9 @@ class OnPolicyRunner:
                "mean_reward": mean_reward, "mean_episode_length": mean_length,
                "mean_step_reward": step_reward}
         row.update({k: sums[k] / counts[k] for k in sums})
+        busy = getattr(self.env, "busy_seconds", None)  # workers that time their own chunks
+        if busy:
+            row["worker_busy_max"], row["worker_busy_min"] = max(busy), min(busy)
         plain = ("learning_rate", "kl", "action_std", "roa_coef", "update_threads")
         row.update({(k if k in plain else f"Loss/{k}"): v for k, v in losses.items()})
         self._logger.log(row)

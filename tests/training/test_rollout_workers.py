@@ -39,5 +39,12 @@ def test_chunked_workers_feed_the_runner(tmp_path):
         assert "Loss/bounds_loss" in header
         assert "Loss/mirror_loss" in header  # and the mirror loss, with the env's mirror
         assert len(env.curriculum_state()) == 2
+        # Each worker timed its own chunk, and the row has the slowest and the fastest.
+        assert len(env.busy_seconds) == 2 and min(env.busy_seconds) > 0
+        from training.report import report
+        row = dict(zip(header.split(","), (tmp_path / "progress.csv").read_text()
+                       .splitlines()[-1].split(",")))
+        assert float(row["worker_busy_max"]) >= float(row["worker_busy_min"]) > 0
+        assert "rollout workers over 1 iterations" in report(tmp_path)
     finally:
         env.close()
