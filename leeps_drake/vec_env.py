@@ -19,6 +19,7 @@ from leeps_drake.env import EnvConfig, LeepsEnv
 from leeps_drake.symmetry import mirror_spec
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
+from leeps_drake.terrain.curriculum import repartition
 
 
 def split_envs(num_envs: int, num_workers: int) -> list[np.ndarray]:
@@ -44,9 +45,9 @@ class SerialVecEnv(LeepsEnv):
         return [self.curriculum.state_dict()]
 
     def load_curriculum_state(self, states: list[dict]) -> None:
+        """A run saved on other workers keeps its levels (terrain.curriculum.repartition)."""
         if len(states) != 1:
-            raise ValueError(f"checkpoint holds {len(states)} curriculum parts (one per worker "
-                             f"process); this run has 1 (resume with the same --workers)")
+            states = repartition(states, self.curriculum_state())
         self.curriculum.load_state_dict(states[0])
 
     def timing_totals(self) -> dict[str, float]:
@@ -142,9 +143,10 @@ class WorkerPool:
         return self._broadcast("curriculum")
 
     def load_curriculum_state(self, states: list[dict]) -> None:
+        """One state per worker; a run saved on another number of workers keeps its levels,
+        dealt over these workers by kind (terrain.curriculum.repartition)."""
         if len(states) != len(self._conns):
-            raise ValueError(f"checkpoint holds {len(states)} curriculum parts; this run has "
-                             f"{len(self._conns)} workers (resume with the same --workers)")
+            states = repartition(states, self.curriculum_state())
         for c, s in zip(self._conns, states):
             c.send(("load_curriculum", s))
         errors = [e for e in (c.recv() for c in self._conns) if e is not None]

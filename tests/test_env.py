@@ -368,15 +368,42 @@ def test_process_workers_match_in_process_envs():
         vec.close()
 
 
-def test_serial_env_resumes_one_curriculum_part_and_refuses_a_workers_split():
+def test_serial_env_resumes_one_curriculum_part_and_a_workers_split():
+    """Its own part loads as saved; a 2-worker checkpoint's two parts (flat at 3 and 4, rough
+    at 5 and 7) are pooled by kind: the one flat env gets the first saved flat level, the
+    rough env the first rough one; another kind list is refused."""
     env = SerialVecEnv(small_config(num_envs=2, kinds=("flat", "rough")))
     env.curriculum.levels[:] = [3, 5]
     parts = env.curriculum_state()
     env.curriculum.levels[:] = 0
     env.load_curriculum_state(parts)
     np.testing.assert_array_equal(env.curriculum.levels, [3, 5])
-    with pytest.raises(ValueError, match="2 curriculum parts .* this run has 1"):
-        env.load_curriculum_state(parts * 2)  # a 2-worker checkpoint
+    other = dict(parts[0], levels=np.array([4, 7]))
+    env.curriculum.levels[:] = 0
+    env.load_curriculum_state([parts[0], other])
+    np.testing.assert_array_equal(env.curriculum.levels, [3, 5])
+    with pytest.raises(ValueError, match="curriculum mismatch"):
+        env.load_curriculum_state([parts[0], dict(other, kinds=["flat", "slope"])])
+
+
+def test_repartition_deals_saved_levels_by_kind_over_other_parts():
+    """Two saved parts of 4 envs (kinds 0, 0, 1, 1) dealt over three parts of 3 (kinds 0, 1,
+    1): kind 0's saved levels 1, 2, 3, 4 go in order to the three kind-0 envs, kind 1's 5, 6,
+    7, 8 to the first four kind-1 envs; the sixth kind-1 env gets the mean (6); every part
+    keeps its own random state."""
+    from leeps_drake.terrain.curriculum import repartition
+    base = {"kinds": ["a", "b"], "num_levels": 10}
+    saved = [dict(base, kind_index=np.array([0, 0, 1, 1]), levels=np.array([1, 2, 5, 6]),
+                  rng_state="saved0"),
+             dict(base, kind_index=np.array([0, 0, 1, 1]), levels=np.array([3, 4, 7, 8]),
+                  rng_state="saved1")]
+    current = [dict(base, kind_index=np.array([0, 1, 1]), levels=np.zeros(3, int),
+                    rng_state=f"new{i}") for i in range(3)]
+    out = repartition(saved, current)
+    assert [list(p["levels"]) for p in out] == [[1, 5, 6], [2, 7, 8], [3, 6, 6]]
+    assert [p["rng_state"] for p in out] == ["new0", "new1", "new2"]
+    with pytest.raises(ValueError, match="curriculum mismatch"):
+        repartition(saved, [dict(current[0], num_levels=5)])
 
 
 @pytest.mark.parametrize("overrides, culprit", [

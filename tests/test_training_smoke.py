@@ -45,6 +45,31 @@ def test_resume_continues_the_iterations(smoke_run, tmp_path):
     assert [int(r["iteration"]) for r in _rows(run_dir)] == [0, 1, 2]
 
 
+def test_resume_on_more_workers_keeps_the_curriculum_levels(smoke_run, tmp_path):
+    """The 1-worker smoke run, its levels set by hand, resumed on 2 chunked workers: the
+    checkpoint's one curriculum part is dealt over the two (flat envs at 2 and 3, barrier
+    envs at 1 and 4 before the resume), so each worker's flat and barrier env hold one of
+    those levels, give or take the one promotion or demotion of a finished episode."""
+    import shutil
+
+    from training.checkpoint import load_checkpoint, save_checkpoint
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(smoke_run, run_dir)
+    payload = load_checkpoint(run_dir / "last.pt", "teacher")
+    (part,) = payload["extra"]["curriculum"]
+    assert list(part["kind_index"]) == [0, 0, 1, 1]
+    part["levels"] = np.array([2, 3, 1, 4])
+    save_checkpoint(run_dir / "last.pt", payload)
+    train.main(["--resume", str(run_dir), "--workers", "2", "--set",
+                "{rollout: chunked}", "--iterations", "3"])
+    parts = load_checkpoint(run_dir / "last.pt", "teacher")["extra"]["curriculum"]
+    assert len(parts) == 2
+    flat = sorted(int(p["levels"][list(p["kind_index"]).index(0)]) for p in parts)
+    barrier = sorted(int(p["levels"][list(p["kind_index"]).index(1)]) for p in parts)
+    assert all(abs(a - b) <= 1 for a, b in zip(flat, [2, 3])), flat
+    assert all(abs(a - b) <= 1 for a, b in zip(barrier, [1, 4])), barrier
+
+
 def test_new_run_refuses_an_existing_run_dir(smoke_run):
     with pytest.raises(SystemExit, match="already holds a run"):
         train.main(["--config", str(SMOKE), "--run-dir", str(smoke_run)])

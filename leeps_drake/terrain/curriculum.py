@@ -145,6 +145,38 @@ class TerrainCurriculum:
         self._rng.bit_generator.state = state["rng_state"]
 
 
+def repartition(saved: Sequence[dict], current: Sequence[dict]) -> list[dict]:
+    """Saved curriculum states of one run's parts (one per worker process) dealt over other
+    parts: the states of `current` (the new parts' own, fresh) with their levels from `saved`.
+
+    For each kind the saved levels are pooled in part order and dealt in order over the new
+    parts' envs of that kind (the j-th such env gets the j-th saved level; envs past the saved
+    count get the kind's rounded-down mean, 0 if no saved env had the kind). Each new part
+    keeps its own kind layout and random state, so a run resumed on another number of
+    workers keeps its levels but not its exact random stream. ValueError if the kinds or the
+    number of levels differ."""
+    if not saved or not current:
+        raise ValueError("repartition needs saved and current curriculum states")
+    kinds, num_levels = list(current[0]["kinds"]), current[0]["num_levels"]
+    for st in list(saved) + list(current):
+        if list(st["kinds"]) != kinds or st["num_levels"] != num_levels:
+            raise ValueError(f"curriculum mismatch: saved kinds {list(st['kinds'])} x "
+                             f"{st['num_levels']} levels, this one {kinds} x {num_levels}")
+    saved_kind = np.concatenate([np.asarray(st["kind_index"], dtype=int) for st in saved])
+    saved_level = np.concatenate([np.asarray(st["levels"], dtype=int) for st in saved])
+    pools = {k: list(saved_level[saved_kind == k]) for k in np.unique(saved_kind)}
+    means = {k: int(np.mean(v)) for k, v in pools.items()}
+    out = []
+    for st in current:
+        kind_index = np.asarray(st["kind_index"], dtype=int)
+        levels = np.zeros(len(kind_index), dtype=int)
+        for i, k in enumerate(kind_index):
+            pool = pools.get(int(k), [])
+            levels[i] = pool.pop(0) if pool else means.get(int(k), 0)
+        out.append({**st, "kind_index": kind_index.copy(), "levels": levels})
+    return out
+
+
 def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None = None
                 ) -> np.ndarray:
     """Kind index per env, in contiguous blocks sized in proportion to `weights`."""
