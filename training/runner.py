@@ -30,7 +30,7 @@ from training.normalizer import ObservationNormalizer
 from training.ppo import PPO, env_mirror
 from training.storage import RolloutStorage, bootstrap_time_outs
 from training.teacher import build_teacher, required_groups
-from training.threads import UpdateThreads
+from training.threads import UpdateThreads, cpu_idle_seconds
 from training.train_config import RunnerConfig, TeacherTrainConfig  # noqa: F401 (re-export)
 
 
@@ -210,14 +210,18 @@ class OnPolicyRunner:
             if self._update_threads is not None:
                 threads = self._update_threads.next()
                 torch.set_num_threads(threads)
+            idle_before = cpu_idle_seconds()
             collected = time.perf_counter()
             try:
                 losses = self.ppo.update(self.storage, self.iteration)
             finally:
                 torch.set_num_threads(self._threads)
             done = time.perf_counter()
+            idle_after = cpu_idle_seconds()
             if self._update_threads is not None:
-                self._update_threads.record(threads, done - collected)
+                self._update_threads.record(
+                    threads, done - collected, None if idle_before is None or idle_after is None
+                    else idle_after - idle_before)
             losses["update_threads"] = threads
             self.total_samples += steps
             self.wall_time += done - start

@@ -14,27 +14,48 @@ in the run that met a busy neighbour took up to 7.8 s. Which is faster therefore
   2-thread update that a short command beside it slowed once would otherwise cost the
   faster choice until the next probe);
 - every `probe_every` updates the fastest other choice is tried once; a probe that loses
-  doubles the interval (up to `max_probe_every`), one that wins resets it.
+  doubles the interval (up to `max_probe_every`), one that wins resets it;
+- an update that left at least `idle_cores` cores idle (`record(..., idle=...)`, from
+  `cpu_idle_seconds` around it) while a larger choice exists brings the next probe forward, at
+  most once per `probe_every` updates: a busy neighbour that has gone would otherwise keep the
+  run on 1 thread until the backed-off probe (runs/teacher2 iterations 62700-62930 of
+  2026-12-18: 230 updates on 1 thread at 0.62 s, a quarter of the CPU idle, after evaluations
+  beside the run had made the 2-thread probes lose).
 
 The thread count changes the order of float reductions in torch's kernels, so a run that uses
 more than one choice is not bit-reproducible (resume exactly needs a single choice).
 """
 from __future__ import annotations
 
+import os
+
+
+def cpu_idle_seconds() -> float | None:
+    """Idle CPU time of the whole machine so far [s, summed over cores], from /proc/stat's
+    idle and iowait; None where there is no /proc/stat."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return (int(fields[4]) + int(fields[5])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
 
 class UpdateThreads:
     """`next()` -> the thread count for this update; `record(threads, seconds)` after it."""
 
     def __init__(self, choices, *, probe_every: int = 50, max_probe_every: int = 400,
-                 slack: float = 1.25, patience: int = 2):
+                 slack: float = 1.25, patience: int = 2, idle_cores: float = 0.5):
         choices = [int(c) for c in choices]
         if not choices or min(choices) < 1 or len(set(choices)) != len(choices):
             raise ValueError(f"update thread choices must be distinct positive counts, got "
                              f"{choices}")
-        if not 1 <= probe_every <= max_probe_every or slack < 1.0 or patience < 1:
+        if not 1 <= probe_every <= max_probe_every or slack < 1.0 or patience < 1 \
+                or not idle_cores >= 0:
             raise ValueError(f"UpdateThreads needs 1 <= probe_every <= max_probe_every, "
-                             f"slack >= 1 and patience >= 1; got {probe_every}, "
-                             f"{max_probe_every}, {slack}, {patience}")
+                             f"slack >= 1, patience >= 1 and idle_cores >= 0; got "
+                             f"{probe_every}, {max_probe_every}, {slack}, {patience}, "
+                             f"{idle_cores}")
         self.choices = choices
         self.current = choices[0]
         self.last: dict[int, float] = {}  # threads -> seconds of its latest update
@@ -42,6 +63,7 @@ class UpdateThreads:
         self.max_interval = int(max_probe_every)
         self.slack = float(slack)
         self.patience = int(patience)
+        self.idle_cores = float(idle_cores)
         self.slow = 0  # consecutive updates of the kept choice over slack x another's time
         self.since_probe = 0
 
@@ -56,7 +78,9 @@ class UpdateThreads:
             return min(self._others(), key=self.last.__getitem__)
         return self.current
 
-    def record(self, threads: int, seconds: float) -> None:
+    def record(self, threads: int, seconds: float, idle: float | None = None) -> None:
+        """threads: the update's count; seconds: its wall time; idle: the machine's idle
+        CPU-seconds during it (cpu_idle_seconds after minus before), if known."""
         first_round = len(self.last) < len(self.choices)
         self.last[threads] = float(seconds)
         if len(self.last) < len(self.choices):  # still trying each once
@@ -81,3 +105,8 @@ class UpdateThreads:
             if self.slow >= self.patience:  # the kept choice got slow
                 self.current, self.slow = best, 0
                 self.since_probe = 0
+                return
+        if (idle is not None and seconds > 0 and idle / seconds >= self.idle_cores
+                and any(c > threads for c in self.choices)
+                and self.since_probe >= self.base_interval):  # a free core: probe now
+            self.interval = self.base_interval

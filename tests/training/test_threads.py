@@ -60,3 +60,28 @@ def test_single_choice_and_bad_choices():
                    {"slack": 0.5}, {"patience": 0}):
         with pytest.raises(ValueError, match="probe_every"):
             UpdateThreads([1, 2], **kwargs)
+
+
+def test_a_free_core_brings_the_backed_off_probe_forward():
+    """Backed off to probing every 400 updates on 1 thread (a busy neighbour made every
+    2-thread probe lose), the chooser stays on 1 while the machine has no idle core, and
+    tries 2 threads within probe_every updates once an update leaves a core idle; 2 wins and
+    is kept."""
+    c = UpdateThreads([1, 2], probe_every=10, max_probe_every=400)
+    run(c, {1: 0.39, 2: 0.27}.__getitem__, 5)
+    for _ in range(1000):  # the neighbour: 2 threads take 2.4 s
+        t = c.next()
+        c.record(t, {1: 0.40, 2: 2.4}[t], idle=0.0)
+    assert c.current == 1 and c.interval == 400
+    used = []
+    for _ in range(30):  # gone: 2 threads are fast again, and 1 thread leaves a core idle
+        t = c.next()
+        c.record(t, {1: 0.60, 2: 0.40}[t], idle=0.6 if t == 1 else 0.0)
+        used.append(t)
+    assert 2 in used[:11] and c.current == 2 and used[-5:] == [2] * 5
+
+
+def test_cpu_idle_seconds_counts_up_on_linux():
+    from training.threads import cpu_idle_seconds
+    a = cpu_idle_seconds()
+    assert a is None or (a >= 0 and cpu_idle_seconds() >= a)
