@@ -393,7 +393,7 @@ def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path):
     table, ok = promotion.compare(tmp_path, "a", "b", suite=suite)
     assert ok and "| flat (1) |" in table and "m/s" in table
     success = json.loads((tmp_path / "eval_a_flat.json").read_text())["results"][0]["success"]
-    assert promotion.group_success(tmp_path, "a", "flat")[:2] == (success, 1)
+    assert promotion.group_success(tmp_path, "a", "flat") == (success, 1)
     with pytest.raises(SystemExit, match="promotion.py: error: no eval_c_goal32.json"):
         promotion.main(["--tag", "c", "--against", "a", "--dir", str(tmp_path),
                         "--compare-only"])

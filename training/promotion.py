@@ -69,15 +69,14 @@ def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT
                                      str(gait_json)], out_dir / f"gait_{tag}.md")
 
 
-def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int, int | None]:
-    """(summed success over the group's cells, number of cells, the checkpoint's iteration)."""
+def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int]:
+    """(summed success over the group's cells, number of cells)."""
     path = out_dir / f"eval_{tag}_{group}.json"
     if not path.is_file():
         raise FileNotFoundError(f"no {path.name} in {out_dir} (run the check for tag {tag} "
                                 "first)")
     data = json.loads(path.read_text())
-    return (sum(r["success"] for r in data["results"]), len(data["results"]),
-            data.get("iteration"))
+    return sum(r["success"] for r in data["results"]), len(data["results"])
 
 
 def compare(out_dir: Path, tag: str, against: str, suite=SUITE) -> tuple[str, bool]:
@@ -86,8 +85,8 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE) -> tuple[str, bo
     lines = [f"| group (cells) | {tag} | {against} |", "|---|---|---|"]
     even_or_better = True
     for group, _ in suite:
-        a, n, _ = group_success(out_dir, tag, group)
-        b, m, _ = group_success(out_dir, against, group)
+        a, n = group_success(out_dir, tag, group)
+        b, m = group_success(out_dir, against, group)
         if n != m:
             raise ValueError(f"group {group}: {tag} has {n} cells, {against} {m}")
         even_or_better &= a >= b - 1e-9

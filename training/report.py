@@ -68,9 +68,9 @@ def _worker_balance(cols) -> list[str]:
     if not ok.any():
         return []
     wait = np.sum(hi[ok] - lo[ok]) / np.sum(cols["collection_time"][ok])
-    return [f"rollout workers over {ok.sum()} iterations: the slowest took {np.median(hi[ok]):.3f} s "
-            f"per chunk, the fastest {np.median(lo[ok]):.3f} s (medians); the fastest waited "
-            f"{wait:.0%} of the collection time"]
+    return [f"rollout workers over {ok.sum()} iterations: the slowest took "
+            f"{np.median(hi[ok]):.3f} s per chunk, the fastest {np.median(lo[ok]):.3f} s "
+            f"(medians); the fastest waited {wait:.0%} of the collection time"]
 
 
 def _mean_or_dash(values) -> str:

@@ -38,8 +38,8 @@ def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
 def _as_arrays(weights: dict) -> dict:
     """Each module's state dict as numpy arrays, which pickle inline. A torch tensor sent
     through a Pipe goes as a shared file descriptor, one connection and handshake per tensor
-    (45 here): 15.6 ms per worker per iteration against 3.2 ms for the arrays (the teacher's
-    310k parameters, a Pipe to a spawned process, the run training beside it)."""
+    (45 here): 15.6 ms per worker per iteration against 3.2 ms for the arrays
+    (benchmarks/results/weights_pipe.txt)."""
     return {m: {k: v.numpy() for k, v in sd.items()} for m, sd in weights.items()}
 
 

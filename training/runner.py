@@ -210,15 +210,16 @@ class OnPolicyRunner:
             if self._update_threads is not None:
                 threads = self._update_threads.next()
                 torch.set_num_threads(threads)
-            idle_before = cpu_idle_seconds()
+            timed = self._update_threads is not None
+            idle_before = cpu_idle_seconds() if timed else None
             collected = time.perf_counter()
             try:
                 losses = self.ppo.update(self.storage, self.iteration)
             finally:
                 torch.set_num_threads(self._threads)
             done = time.perf_counter()
-            idle_after = cpu_idle_seconds()
-            if self._update_threads is not None:
+            if timed:
+                idle_after = cpu_idle_seconds()
                 self._update_threads.record(
                     threads, done - collected, None if idle_before is None or idle_after is None
                     else idle_after - idle_before)
