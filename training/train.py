@@ -151,8 +151,10 @@ def main(argv=None):
         env.close()
 
 
-def make_rollout_env(cfg: TrainRunConfig):
-    """The env (or rollout workers) the runner drives, per cfg.rollout."""
+def make_rollout_env(cfg: TrainRunConfig, env_factory=None):
+    """The env (or rollout workers) the runner drives, per cfg.rollout. env_factory: for the
+    chunked workers, a picklable `(num_envs, env_ids) -> env` in place of cfg.env's LeepsEnv
+    (benchmarks/worker_split.py lays the envs out by hand)."""
     from leeps_drake.vec_env import SerialVecEnv, make_vec_env
     if cfg.rollout == "serial" or (cfg.rollout == "chunked" and cfg.workers <= 1):
         return SerialVecEnv(cfg.env)
@@ -175,7 +177,9 @@ def make_rollout_env(cfg: TrainRunConfig):
     mirror = mirror_spec(cfg.env) if t.ppo.mirror_loss_coef > 0 else None
     ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt, action_bounds=bounds, mirror=mirror,
               obs_sizes=obs_sizes)
-    return ChunkedRolloutWorkers(functools.partial(leeps_env_factory, cfg.env),
+    if env_factory is None:
+        env_factory = functools.partial(leeps_env_factory, cfg.env)
+    return ChunkedRolloutWorkers(env_factory,
                                  cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,
                                  ppo.override_sizes(), required_groups(ac, est, adapt),
                                  action_bounds=bounds, mirror=mirror, malloc=cfg.malloc)
