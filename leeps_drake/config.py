@@ -6,6 +6,7 @@ new one with `dataclasses.replace`.
 """
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TypeVar
@@ -80,14 +81,17 @@ class SceneConfig:
 
 def load_config(schema: type[T], path=None,
                 overrides=None) -> T:
-    """Loads `schema` from a YAML file (or its defaults), then merges a YAML override string."""
+    """Loads `schema` from a YAML file (or its defaults), then merges a YAML override string.
+
+    `path` may also be a list of files: each merges over the ones before it (an overlay such as
+    training/configs/flat_sprint.yaml over teacher.yaml), keys it does not name keep theirs."""
     cfg = schema()
-    if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"config file {path} does not exist")
-        cfg = _load(lambda: yaml_load_typed(schema=schema, filename=str(path), defaults=cfg),
-                    str(path))
+    paths = [] if path is None else [path] if isinstance(path, (str, os.PathLike)) else path
+    for p in map(Path, paths):
+        if not p.is_file():
+            raise FileNotFoundError(f"config file {p} does not exist")
+        cfg = _load(lambda: yaml_load_typed(schema=schema, filename=str(p), defaults=cfg),
+                    str(p))
     return override_config(cfg, overrides)
 
 

@@ -442,6 +442,22 @@ def test_bad_config_file_and_direct_construction_fail_early(tmp_path):
         LeepsEnv(small_config(num_envs=1, kinds=("flat", "lava")))
 
 
+def test_config_files_merge_in_turn(tmp_path):
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("num_envs: 3\nsuccess_radius: 0.3\nrewards: {stall: -2.0}\n")
+    b.write_text("num_envs: 5\nrewards: {task: 5.0}\n")
+    cfg = load_config(EnvConfig, [a, b], "{episode_length: 9.0}")
+    assert (cfg.num_envs, cfg.success_radius, cfg.episode_length) == (5, 0.3, 9.0)
+    assert (cfg.rewards["stall"], cfg.rewards["task"]) == (-2.0, 5.0)
+    assert load_config(EnvConfig, [b, a]).num_envs == 3
+    bad = tmp_path / "c.yaml"
+    bad.write_text("num_envz: 1\n")
+    with pytest.raises(ValueError, match=f"bad config in {bad}.*num_envz"):
+        load_config(EnvConfig, [a, bad])
+    with pytest.raises(FileNotFoundError, match="missing.yaml does not exist"):
+        load_config(EnvConfig, [a, tmp_path / "missing.yaml"])
+
+
 def test_kind_weights_size_blocks_and_name_known_kinds():
     cfg = small_config(num_envs=4, kinds=("flat", "stairs"))
     cfg.curriculum.kind_weights = {"stairs": 3.0}

@@ -81,6 +81,19 @@ def test_bad_config_key_is_one_clear_error(tmp_path):
                     "--set", "{env: {curriculum: {kindz: [flat]}}}"])
 
 
+def test_flat_sprint_overlay_keeps_the_teacher_config_it_does_not_name():
+    from leeps_drake.config import load_config
+    configs = REPO / "training" / "configs"
+    teacher = load_config(train.TrainRunConfig, configs / "teacher.yaml")
+    sprint = load_config(train.TrainRunConfig, [configs / "teacher.yaml",
+                                                configs / "flat_sprint.yaml"])
+    assert sprint.env.curriculum.kinds == ["flat"] and sprint.env.target_distance == 3.0
+    assert (sprint.env.num_envs, sprint.teacher.ppo.learning_rate) == (40, 4e-4)
+    assert sprint.teacher.ppo.learning_rate_steps == []
+    assert sprint.env.rewards["orientation"] == teacher.env.rewards["orientation"] == -5.0
+    assert sprint.teacher.policy == teacher.teacher.policy
+
+
 def test_mirror_loss_on_an_env_without_a_mirror_is_one_clear_error(tmp_path):
     grid = "{x_min: 0.0, x_max: 0.6, y_min: 0.0, y_max: 0.3, spacing: 0.1}"
     with pytest.raises(SystemExit, match=r"train.py: error: scan dot .* has no mirror image"):

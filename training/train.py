@@ -1,7 +1,10 @@
 """Train the LEEPS teacher with PPO on the batched Drake env.
 
-    python training/train.py --config training/configs/teacher.yaml [--set "{yaml}"]
-                             [--resume RUN_DIR] [--workers N] [--iterations N]
+    python training/train.py --config training/configs/teacher.yaml [OVERLAY.yaml ...]
+                             [--set "{yaml}"] [--resume RUN_DIR] [--workers N] [--iterations N]
+
+Config files after the first merge over it in turn (training/configs/flat_sprint.yaml: the flat
+sprint on the teacher config), then --set.
 
 A run directory holds the resolved config (config.yaml), the git commit and command line,
 progress.csv, learning-curve PNGs and the checkpoints last.pt / best.pt (written atomically; each
@@ -69,7 +72,8 @@ class TrainRunConfig:
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", type=Path, default=None, help="YAML config (TrainRunConfig)")
+    ap.add_argument("--config", type=Path, nargs="+", default=None,
+                    help="YAML config (TrainRunConfig); more files merge over the first in turn")
     ap.add_argument("--set", dest="overrides", default=None, help="YAML merged over the config")
     ap.add_argument("--resume", type=Path, default=None, help="run directory to continue")
     ap.add_argument("--run-dir", type=Path, default=None, help="new run directory")
