@@ -7,7 +7,8 @@
 # Stop it (kill -TERM) once `python -m training.report runs/flat_sprint` shows 90%. The same
 # overrides as runs/flat_sprint15, 16 and 19 (their --set strings; the empty learning_rate_steps
 # below changes nothing before iteration 3420): 90% after 5.4, 5.6 and 5.4 min (0.62M, 0.62M,
-# 0.69M samples; runs/flat_sprint15/NOTES.md). flat_sprint16 ran on env seed 5, torch seed 7.
+# 0.69M samples; runs/flat_sprint15/NOTES.md; flat_sprint16 on env seed 5, torch seed 7); this file
+# itself: 7.2 min, 0.77M (runs/flat_sprint20).
 env:
   num_envs: 40                 # 2 workers of 20 (teacher: 56)
   seed: 2
