@@ -11,14 +11,15 @@ on fewer envs per call. Every split holds the checkpoint's envs with the same te
 level per env (its curriculum state, the envs in order), acts with its weights and normalizer,
 and runs `--iterations` chunks per round as training's workers do (`ChunkedRolloutWorkers`, the
 run's malloc); the splits alternate round by round. Prints per split the median wall seconds
-of `collect()` per iteration, env-steps/s, and the workers' mean reply time over the wall time (with more
-processes than cores a reply includes time spent descheduled). Pause a training
-run first (kill -STOP): the figures are for an otherwise idle machine.
+of `collect()` per iteration, env-steps/s, and the workers' mean reply time over the wall time
+(with more processes than cores a reply includes time spent descheduled). Pause a training run
+first (kill -STOP): the figures are for an otherwise idle machine.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import sys
 import time
 from pathlib import Path
@@ -49,7 +50,6 @@ def layout_env(config, kind_index: np.ndarray, levels: np.ndarray, num_envs: int
 
 
 def main(argv=None):
-    import functools
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, required=True)
     ap.add_argument("--config", type=Path, default=REPO / "runs/teacher2/config.yaml")
@@ -59,7 +59,8 @@ def main(argv=None):
     ap.add_argument("--warmup", type=int, default=3)
     args = ap.parse_args(argv)
     if min(args.splits) < 2 or args.rounds < 1 or args.iterations < 1 or args.warmup < 0:
-        raise SystemExit("worker_split.py: error: --splits >= 2, --rounds and --iterations >= 1")
+        raise SystemExit("worker_split.py: error: --splits must be >= 2, --rounds and --iterations "
+                         ">= 1, --warmup >= 0")
     if not args.policy.is_file():
         raise SystemExit(f"worker_split.py: error: policy file {args.policy} does not exist")
     try:
@@ -99,8 +100,8 @@ def main(argv=None):
                     walls[w].append(wall)
                     busy[w].append(np.mean(pool.busy_seconds) / wall)
                     iteration += 1
-                print(f"round {r + 1}, {w} workers: median {np.median(walls[w][-args.iterations:]):.3f} s "
-                      f"per iteration", flush=True)
+                print(f"round {r + 1}, {w} workers: median "
+                      f"{np.median(walls[w][-args.iterations:]):.3f} s per iteration", flush=True)
     finally:
         for pool in pools.values():
             pool.close()

@@ -94,6 +94,14 @@ def test_flat_sprint_overlay_keeps_the_teacher_config_it_does_not_name():
     assert sprint.teacher.policy == teacher.teacher.policy
 
 
+def test_an_env_factory_without_chunked_workers_is_one_clear_error():
+    import dataclasses
+    from leeps_drake.config import load_config
+    cfg = load_config(train.TrainRunConfig, REPO / "training" / "configs" / "smoke.yaml")
+    with pytest.raises(ValueError, match="env factory needs chunked rollout workers"):
+        train.make_rollout_env(dataclasses.replace(cfg, rollout="serial"), env_factory=print)
+
+
 def test_mirror_loss_on_an_env_without_a_mirror_is_one_clear_error(tmp_path):
     grid = "{x_min: 0.0, x_max: 0.6, y_min: 0.0, y_max: 0.3, spacing: 0.1}"
     with pytest.raises(SystemExit, match=r"train.py: error: scan dot .* has no mirror image"):

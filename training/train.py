@@ -160,6 +160,9 @@ def make_rollout_env(cfg: TrainRunConfig, env_factory=None):
     chunked workers, a picklable `(num_envs, env_ids) -> env` in place of cfg.env's LeepsEnv
     (benchmarks/worker_split.py lays the envs out by hand)."""
     from leeps_drake.vec_env import SerialVecEnv, make_vec_env
+    if env_factory is not None and not (cfg.rollout == "chunked" and cfg.workers > 1):
+        raise ValueError(f"an env factory needs chunked rollout workers (workers > 1); this run "
+                         f"has rollout {cfg.rollout!r} on {cfg.workers} worker(s)")
     if cfg.rollout == "serial" or (cfg.rollout == "chunked" and cfg.workers <= 1):
         return SerialVecEnv(cfg.env)
     if cfg.rollout == "lockstep":
