@@ -14,7 +14,8 @@ on their own, as training's rollout workers do (measured after the interleaved r
 that both simulate the same states (random actions topple the robots; the env resets them, the
 bare plant leaves them lying).
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
-(terrain.drake_geometry.add_tile_geometry) and the same physics time step; its desired-state port
+(terrain.drake_geometry.add_tile_geometry), the same physics time step and plant settings as the
+env's worlds (scene.plant_config, no sampled output ports); its desired-state port
 is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
 either. All are measured in this run, interleaved, after a warm-up; medians over repeats.
@@ -73,7 +74,8 @@ class BarePlant:
             tile = dataclasses.replace(tile, box_centers=c, box_sizes=s, box_rotations=R)
         self.num_boxes = tile.num_boxes
         builder = DiagramBuilder()
-        plant, _ = AddMultibodyPlant(plant_config(sc.physics), builder)
+        # The env's worlds' plant settings: no sampled output ports (it reads none).
+        plant, _ = AddMultibodyPlant(plant_config(sc.physics, sampled_outputs=False), builder)
         h = add_a1(plant, kp=sc.pd.kp, kd=sc.pd.kd)
         add_tile_geometry(plant, tile, friction=sc.physics.friction)
         plant.Finalize()

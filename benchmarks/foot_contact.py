@@ -5,9 +5,8 @@
 
 Per terrain kind (one Drake world of `--envs` robots, every tile at the difficulty of the kind's
 mean training level in the checkpoint's curriculum, no level changes; actions sampled from the
-teacher's Gaussian as in training), right after every env-step's physics (before the env resets
-finished episodes), against the geometry of the last physics step's start, which SAP's contacts
-and ContactResults belong to:
+teacher's Gaussian as in training), at every env-step's contact read (just before its last
+physics step, whose contacts SAP solves from the geometry there and ContactResults report):
 
 * "exact": the share of env-steps whose generalized contact forces the feet alone do not explain
   (contacts.py residual above the env's contact_tolerance), which LeepsEnv then reads from
@@ -41,7 +40,6 @@ if str(REPO) not in sys.path:
 
 import leeps_drake.env as env_module  # noqa: E402
 from leeps_drake import observations as obs_mod  # noqa: E402
-from leeps_drake.contacts import step_start_pose  # noqa: E402
 from leeps_drake.env import LeepsEnv  # noqa: E402
 from leeps_drake.robot import CALF_NAMES, FOOT_RADIUS  # noqa: E402
 from leeps_drake.systems.scan_dots import sample_maps  # noqa: E402
@@ -60,20 +58,16 @@ def kind_levels(state: dict) -> dict[str, int]:
 
 
 def step_start_feet(env) -> np.ndarray:
-    """(N, 4, 3) foot centres (tile frame) at the start of the physics step just taken, whose
-    geometry SAP's contact set and ContactResults belong to."""
-    if env._substeps == 1:
-        q = env._q_start
-        R, q_j, p = obs_mod.quat_to_matrix(q[:, 0:4]), q[:, env._qi], q[:, 4:7]
-    else:  # undo the last physics step (contacts.step_start_pose; the base by h * v)
-        h = env.cfg.scene.physics.time_step
-        R, q_j = step_start_pose(env.q_full, env.v_full, env._qi, env._vi, h)
-        p = env.q_full[:, 4:7] - h * env.v_full[:, 3:6]
+    """(N, 4, 3) foot centres (tile frame) at the start of the control period's last physics
+    step, whose geometry SAP's contact set and ContactResults belong to (LeepsEnv reads them
+    just before that step: env._q_start)."""
+    q = env._q_start
+    R, q_j, p = obs_mod.quat_to_matrix(q[:, 0:4]), q[:, env._qi], q[:, 4:7]
     return np.einsum("nij,nkj->nki", R, obs_mod.foot_positions_base(q_j)) + p[:, None, :]
 
 
 class Tally:
-    """What `measure` counts, filled after each physics step (before the env's resets)."""
+    """What `measure` counts, filled at each env-step's contact read (before its last physics step)."""
 
     def __init__(self):
         self.counts = dict(steps=0, exact=0, body=0, two_pieces=0, calf_steps=0)
@@ -148,9 +142,9 @@ def measure(ckpt, kind: str, level: int, num_envs: int, steps: int, seed: int = 
         residual[:] = res
         return out, res
 
-    def read_and_tally():
+    def read_and_tally(failed):
         residual[:] = np.nan
-        read()
+        read(failed)
         tally.add(env, residual)
 
     env_module.foot_forces_from_generalized = keep_residual

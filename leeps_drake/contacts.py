@@ -1,18 +1,20 @@
 """Foot contact forces of a batch of A1s from the plant's generalized contact forces.
 
 Reading `ContactResults` costs a Python loop over every contact pair (~25 µs per env-step in
-`EnvWorld.read_contacts`). The plant's generalized contact forces port (18 numbers per robot,
-sampled at the step like the contact results) carries the same information whenever only the feet
-touch: each leg's three joint torques are J_c^T f for the foot force f at the contact point c,
-so f = J_c^-T tau_leg, one 3x3 solve per leg, batched over envs in numpy.
+`EnvWorld.read_contacts`). The plant's generalized contact forces port (18 numbers per robot, of
+the same physics step as the contact results) carries the same information whenever only the
+feet touch: each leg's three joint torques are J_c^T f for the foot force f at the contact point
+c, so f = J_c^-T tau_leg, one 3x3 solve per leg, batched over envs in numpy.
 
 The floating base's six entries then check the answer: their linear part is the sum of every
 contact force on the robot and their angular part the sum of moments about the base origin. A
 residual above the env's `contact_tolerance` means something other than a foot carries load
 (trunk, thigh, calf, a foot on a face whose normal is not up), and the env falls back to the
-exact loop for that env only. With the kinematics of the state at the *start* of the step (SAP's
-contact Jacobian is evaluated there) the estimate matched ContactResults to within 0.09 N at
-dt 0.02 and 0.05 N at dt 0.01 on rough and stairs terrain (tests/test_contacts.py).
+exact loop for that env only. The kinematics are those of the state at the *start* of the step
+(SAP's contact Jacobian is evaluated there; the env reads both just before the step,
+env_instance.EnvWorld): the estimate matched ContactResults to within 0.15 N at dt 0.02 and
+0.17 N at 0.01 and 0.005 on rough and stairs terrain, random actions (tests/test_contacts.py;
+the contact point here is the sphere's bottom, Drake's lies mid-penetration).
 
 Conventions: generalized velocities [w_WB (3), v_WB (3), joint rates] in the world frame for the
 base; foot forces are the forces on the feet, world frame, legs FL FR RL RR; the contact point is
@@ -23,8 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from leeps_drake.observations import (LINK_LENGTH, THIGH_OFFSET_Y, foot_positions_base, norm,
-                                      quat_to_matrix)
+from leeps_drake.observations import LINK_LENGTH, THIGH_OFFSET_Y, foot_positions_base, norm
 from leeps_drake.robot import FOOT_RADIUS
 
 MOMENT_ARM = 0.1  # [m] the angular residual [N*m] counts as residual / MOMENT_ARM [N]
@@ -55,23 +56,6 @@ def leg_jacobians(q_joints: np.ndarray, offset_b: np.ndarray) -> np.ndarray:
     J[..., 1, 2] = -sh * L * stc + ay
     J[..., 2, 2] = ch * L * stc + az
     return J
-
-
-def step_start_pose(q_full: np.ndarray, v_full: np.ndarray, q_index: np.ndarray,
-                    v_index: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(R_WB (N, 3, 3), joint angles (N, 12)) at the start of the last physics step of length h,
-    from the state at its end: SAP advances q_{n+1} = q_n + h N(q_n) v_{n+1}, so the joints are
-    exact and the base rotation is undone by exp(-h w_W) (error O((h w)^2))."""
-    q_j = q_full[:, q_index] - h * v_full[:, v_index]
-    w = -h * v_full[:, 0:3]
-    angle = np.linalg.norm(w, axis=1)
-    k = w / np.maximum(angle, 1e-12)[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K -= np.swapaxes(K, 1, 2)
-    s, c = np.sin(angle)[:, None, None], (1.0 - np.cos(angle))[:, None, None]
-    rot = np.eye(3) + s * K + c * (K @ K)
-    return rot @ quat_to_matrix(q_full[:, 0:4]), q_j
 
 
 def foot_forces_from_generalized(tau: np.ndarray, R: np.ndarray, q_joints: np.ndarray,

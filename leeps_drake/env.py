@@ -21,7 +21,7 @@ from leeps_drake import rewards as rew
 from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig,  # noqa: F401
                                     RandomizationConfig, TerminationConfig,
                                     default_reward_weights, env_grid)
-from leeps_drake.contacts import foot_forces_from_generalized, step_start_pose
+from leeps_drake.contacts import foot_forces_from_generalized
 from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
@@ -121,7 +121,8 @@ class LeepsEnv:
         self.t = np.zeros(n)
         self._qv = np.zeros((n, NQ + NV))  # one row copy per env-step; q_full, v_full are views
         self.q_full, self.v_full = self._qv[:, :NQ], self._qv[:, NQ:]
-        self._q_start = np.zeros((n, NQ))  # q at the start of the step (contact kinematics)
+        self._q_start = np.zeros((n, NQ))  # q at the last physics step's start (contacts)
+        self._qv_start = np.zeros((n, NQ + NV))  # [q; v] there, read when it is not q_full
         self._kin_q = np.full((n, NQ), np.nan)  # the q that _base's cached kinematics are of
         self._tau_contact = np.zeros((n, NV))
         self.exact_contact_reads = 0  # env-steps whose contacts came from ContactResults
@@ -188,17 +189,31 @@ class LeepsEnv:
         applied = self._action_buf[np.arange(n), self.latency]
         failed = np.zeros(n, bool)
         t0 = time.perf_counter()
-        self._q_start[:] = self.q_full
-        qv, tau = self._qv, self._tau_contact
-        for world, span in zip(self.worlds, self._spans):
-            if not world.step(applied[span], cfg.control_dt):
+        # Each world: the actions, all but the period's last physics step, and that step's
+        # contact forces (solved now, reused by finish_step: env_instance.EnvWorld).
+        qv, tau, q_start = self._qv, self._tau_contact, self._q_start
+        if self._substeps == 1:
+            q_start[:] = self.q_full
+        ok = [True] * len(self.worlds)
+        for w, (world, span) in enumerate(zip(self.worlds, self._spans)):
+            ok[w] = world.begin_step(applied[span], cfg.control_dt)
+            if self._substeps > 1:
+                world.read_state(self._qv_start[span])
+                q_start[span] = self._qv_start[span, :NQ]
+            if not (ok[w] and world.generalized_contact_forces(tau[span])):
+                ok[w] = False
+                tau[span] = np.nan
                 failed[span] = True
-                self.world_failures += 1
-            world.read_state(qv[span])
-            world.generalized_contact_forces(tau[span])
         t1 = time.perf_counter()
-        self._read_contacts()
+        self._read_contacts(failed)
         t2 = time.perf_counter()
+        for w, (world, span) in enumerate(zip(self.worlds, self._spans)):
+            if ok[w] and not world.finish_step():
+                ok[w] = False
+                failed[span] = True
+            world.read_state(qv[span])
+        self.world_failures += ok.count(False)
+        t3 = time.perf_counter()
         self.t += cfg.control_dt
         self._steps += 1
         self.solver_failures += int(failed.sum())
@@ -206,47 +221,47 @@ class LeepsEnv:
         self.last_action[:] = actions
         infos = {"time_outs": time_out, "episode": {}, "log": {}}
         ended = np.flatnonzero(done)
-        t3 = time.perf_counter()
+        t4 = time.perf_counter()
         if len(ended):
             infos["episode"] = self._finish_episodes(ended, time_out)
             infos["log"] = self.curriculum_log()
             self._reset_envs(ended)
-        t4 = time.perf_counter()
-        self._observe(done)
         t5 = time.perf_counter()
+        self._observe(done)
+        t6 = time.perf_counter()
         tm = self.timing
-        tm["physics"] += t1 - t0
+        tm["physics"] += (t1 - t0) + (t3 - t2)
         tm["contacts"] += t2 - t1
-        tm["obs_rew"] += (t3 - t2) + (t5 - t4)
-        tm["reset"] += t4 - t3
+        tm["obs_rew"] += (t4 - t3) + (t6 - t5)
+        tm["reset"] += t5 - t4
         return self.obs, rewards.astype(np.float32), done, infos
 
     # --- internals ---------------------------------------------------------------------------
-    def _read_contacts(self) -> None:
-        """foot_force and body_contact of the step just taken: from the generalized contact
-        forces (contacts.py), or from ContactResults for the envs whose feet alone do not
-        explain them (a trunk, thigh or calf touching) or when cfg.exact_contacts is set."""
+    def _read_contacts(self, failed: np.ndarray) -> None:
+        """foot_force and body_contact of the physics step about to finish the control period,
+        from its generalized contact forces (contacts.py) with the kinematics of its start
+        (self._q_start), or from ContactResults for the envs whose feet alone do not explain
+        them (a trunk, thigh or calf touching) or when cfg.exact_contacts is set. Nothing
+        touches in a failed world (failed (N,): its envs)."""
         if self.cfg.exact_contacts:
-            exact = range(self.num_envs)
+            exact = np.flatnonzero(~failed)
         else:
-            foot_b = None
-            if self._substeps == 1:
-                q_j = self._q_start[:, self._qi]
-                if np.array_equal(self._kin_q, self._q_start):  # computed for this state
-                    R, foot_b = self._R, self._foot_b
-                else:
-                    R = obs_mod.quat_to_matrix(self._q_start[:, 0:4])
+            q_start = self._q_start
+            if np.array_equal(self._kin_q, q_start):  # computed for this state
+                R, foot_b = self._R, self._foot_b
             else:
-                R, q_j = step_start_pose(self.q_full, self.v_full, self._qi, self._vi,
-                                         self.cfg.scene.physics.time_step)
+                R, foot_b = obs_mod.quat_to_matrix(q_start[:, 0:4]), None
             try:
-                _, residual = foot_forces_from_generalized(self._tau_contact, R, q_j, self._vi,
+                _, residual = foot_forces_from_generalized(self._tau_contact, R,
+                                                           q_start[:, self._qi], self._vi,
                                                            out=self.foot_force, foot_b=foot_b)
             except np.linalg.LinAlgError:  # a singular leg Jacobian (a straight knee)
                 residual = np.full(self.num_envs, np.nan)
             self.body_contact[:] = False
-            exact = np.flatnonzero(~(residual <= self.cfg.contact_tolerance))
-        exact = np.asarray(exact, dtype=int)
+            exact = np.flatnonzero(~(residual <= self.cfg.contact_tolerance) & ~failed)
+        if failed.any():
+            self.foot_force[failed] = 0.0
+            self.body_contact[failed] = False
         for w in np.unique(self._world[exact]):  # one pass over each world's contacts
             ids = exact[self._world[exact] == w]
             ff, bc = self.foot_force[ids], self.body_contact[ids]

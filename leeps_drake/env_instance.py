@@ -15,6 +15,14 @@ terrain keeps mu = 1 and Drake combines 2*a*b/(a+b)).
 One AdvanceTo steps all K robots: measured in benchmarks/one_plant.py at 1.12-1.57x the physics
 throughput of K separate Simulators (16 robots), and one Python call instead of K. A solver
 failure fails the whole world.
+
+The plant keeps no sampled outputs (scene.plant_config, sampled_outputs=False): its contact
+output ports (generalized contact forces, ContactResults) belong to the physics step that the
+current state and actions are about to take, and evaluating them solves that step's contact
+problem, which the step then reuses from Drake's cache (bitwise the same states as with sampled
+ports, 2-9% less physics time: no step memory to copy, no reaction forces). A control period is
+therefore `begin_step` (write the actions, take all but its last physics step), the reads of
+that last step's contacts, and `finish_step`; `step` does both for callers that read nothing.
 """
 from __future__ import annotations
 
@@ -102,7 +110,7 @@ class EnvWorld:
         self.config = config
         self.num_robots = K = len(pool_sizes)
         builder = DiagramBuilder()
-        plant, sg = add_plant(builder, config)
+        plant, sg = add_plant(builder, config, sampled_outputs=False)
         self.plant, self.scene_graph = plant, sg
         self.handles = [add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name=f"a1_{k}")
                         for k in range(K)]
@@ -285,18 +293,37 @@ class EnvWorld:
     def step(self, actions: np.ndarray, duration: float) -> bool:
         """Holds `actions` (K, 12, policy order) for `duration` seconds. False if the solver
         failed (for every robot of the world)."""
+        return self.begin_step(actions, duration) and self.finish_step()
+
+    def begin_step(self, actions: np.ndarray, duration: float) -> bool:
+        """Writes `actions` (K, 12, policy order) and takes all but the last physics step of a
+        control period of `duration` seconds; the contact reads (generalized_contact_forces,
+        read_contacts_of) then belong to that last step, which finish_step takes. False if the
+        solver failed (for every robot of the world; call no finish_step then)."""
         # A fresh GetMutableData() per write: a stored reference would not invalidate the
         # plant's caches (drake_bench.md addendum).
         self._action.GetMutableData().set_value(np.ravel(actions))
         # Targets on the integer grid of physics steps: t + duration accumulated in floats
         # lands a hair off the plant's step times and then runs 0 or 2 steps (8 in 20 000).
-        self._physics_steps += int(round(duration / self._time_step))
+        n = int(round(duration / self._time_step))
+        self._physics_steps += n
+        return n == 1 or self._advance(self._physics_steps - 1)
+
+    def finish_step(self) -> bool:
+        """Takes the control period's last physics step (its contact problem solved already if
+        a contact read came first). False if the solver failed."""
+        return self._advance(self._physics_steps)
+
+    def _steps_taken(self) -> int:
+        return int(round(self.context.get_time() / self._time_step))
+
+    def _advance(self, steps: int) -> bool:
         try:
-            self.simulator.AdvanceTo(self._physics_steps * self._time_step)
+            self.simulator.AdvanceTo(steps * self._time_step)
         except RuntimeError:
             # Back on the grid where the failed step left the clock, so that the next call
             # runs one period, not this one's too.
-            self._physics_steps = int(round(self.context.get_time() / self._time_step))
+            self._physics_steps = self._steps_taken()
             return False
         return True
 
@@ -305,17 +332,25 @@ class EnvWorld:
         np.take(self.plant.GetPositionsAndVelocities(self.plant_context), self._gather, out=out)
         out[:, 4:7] -= self.offsets
 
-    def generalized_contact_forces(self, out: np.ndarray) -> None:
-        """Fills out (K, 18) with each robot's generalized contact forces of the last step
-        (sampled port; see contacts.py) in its v layout: [moment (3), force (3) on the base,
-        world frame; joint torques, policy order]."""
-        for k, port in enumerate(self._tau_ports):
-            out[k] = port.Eval(self.plant_context)[self._inst_v[k]]
+    def generalized_contact_forces(self, out: np.ndarray) -> bool:
+        """Fills out (K, 18) with each robot's generalized contact forces of the physics step
+        about to be taken (see the module docstring and contacts.py) in its v layout: [moment
+        (3), force (3) on the base, world frame; joint torques, policy order]. False if its
+        contact solve failed (out is then NaN)."""
+        try:
+            for k, port in enumerate(self._tau_ports):
+                out[k] = port.Eval(self.plant_context)[self._inst_v[k]]
+        except RuntimeError:
+            out[:] = np.nan
+            self._physics_steps = self._steps_taken()  # that step will not be taken
+            return False
+        return True
 
     def read_contacts(self, k: int, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
         """Fills foot_force (4, 3) [N] (force on each of robot k's feet, world frame) and
         body_contact (2,): [its trunk touches something, a thigh or calf touches something],
-        from ContactResults (every touching pair counts). LeepsEnv reads this only for envs
+        from the ContactResults of the physics step about to be taken (every touching pair
+        counts). LeepsEnv reads this only for envs
         whose generalized contact forces the feet alone do not explain (contacts.py)."""
         self.read_contacts_of([k], foot_force[None], body_contact[None])
 

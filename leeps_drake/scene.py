@@ -55,18 +55,24 @@ def make_scene_tile(config: SceneConfig) -> Tile:
     return make_tile(t.kind, t.difficulty, np.random.default_rng(t.seed))
 
 
-def plant_config(physics: PhysicsConfig) -> MultibodyPlantConfig:
-    """The MultibodyPlantConfig of our physics settings (the env's, the benchmarks' bare plant)."""
+def plant_config(physics: PhysicsConfig, sampled_outputs: bool = True) -> MultibodyPlantConfig:
+    """The MultibodyPlantConfig of our physics settings (the env's, the benchmarks' bare plant).
+
+    sampled_outputs: Drake's use_sampled_output_ports. True (Drake's default): each step keeps
+    its contact results for the output ports, read after it. False: a step keeps nothing
+    (cheaper) and the contact output ports belong to the step the current state and inputs are
+    about to take (the training worlds read them just before it, env_instance.EnvWorld)."""
     return MultibodyPlantConfig(time_step=physics.time_step,
+                                use_sampled_output_ports=sampled_outputs,
                                 discrete_contact_approximation=(
                                     physics.discrete_contact_approximation),
                                 sap_near_rigid_threshold=physics.sap_near_rigid_threshold,
                                 contact_model=physics.contact_model)
 
 
-def add_plant(builder, config: SceneConfig):
+def add_plant(builder, config: SceneConfig, sampled_outputs: bool = True):
     """The discrete SAP plant and its scene graph for config.physics (not finalized)."""
-    return AddMultibodyPlant(plant_config(config.physics), builder)
+    return AddMultibodyPlant(plant_config(config.physics, sampled_outputs), builder)
 
 
 def add_plant_and_robot(builder, config: SceneConfig):

@@ -1,5 +1,7 @@
 """Foot forces from the generalized contact forces (contacts.py) against Drake's ContactResults,
 and the env's growing terrain pools."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -89,25 +91,34 @@ def test_a_tilted_base_and_given_foot_positions_give_the_same_forces():
     np.testing.assert_allclose(residual2, residual, atol=1e-12)
 
 
+def exact_twin(cfg: EnvConfig) -> tuple[LeepsEnv, LeepsEnv]:
+    """The env of cfg and its twin that reads every env-step's contacts from ContactResults
+    (exact_contacts), both reset: the same seeds and actions give them the same physics."""
+    env, exact = LeepsEnv(cfg), LeepsEnv(dataclasses.replace(cfg, exact_contacts=True))
+    env.reset()
+    exact.reset()
+    return env, exact
+
+
 @pytest.mark.parametrize("time_step", [0.02, 0.01])
 def test_env_foot_forces_match_contact_results(time_step):
     cfg = EnvConfig(num_envs=4, seed=2, terrain_pool_size=8,
                     curriculum=CurriculumConfig(kinds=["rough", "stairs"], max_init_level=9))
     cfg.scene.physics.time_step = time_step
-    env = LeepsEnv(cfg)
-    env.reset()
+    env, exact = exact_twin(cfg)
     rng = np.random.default_rng(0)
-    exact_f, exact_b = np.zeros((4, 3)), np.zeros(2, bool)
     errors = []
     for _ in range(60):
-        _, _, done, _ = env.step(rng.uniform(-0.7, 0.7, size=(4, 12)))
-        for i in np.flatnonzero(~done):  # a reset env's state is the next episode's
-            env.instances[i].read_contacts(exact_f, exact_b)
-            np.testing.assert_array_equal(env.body_contact[i], exact_b)
-            errors.append(np.abs(env.foot_force[i] - exact_f).max())
-    assert len(errors) > 200 and max(errors) < 0.2  # [N]; feet carry ~30 N each
+        a = rng.uniform(-0.7, 0.7, size=(4, 12))
+        env.step(a)
+        exact.step(a)
+        np.testing.assert_array_equal(env.q_full, exact.q_full)  # reads change no physics
+        np.testing.assert_array_equal(env.body_contact, exact.body_contact)
+        errors.append(np.abs(env.foot_force - exact.foot_force).max())
+    assert max(errors) < 0.2  # [N]; feet carry ~30 N each
     # The estimate, not the fallback, was used (25 of 240 here at dt 0.02 fell back: rough and
     # stairs at level 9, random actions, and feet on two overlapping pieces of ground).
+    assert exact.exact_contact_reads == 4 * 60
     assert env.exact_contact_reads < 0.15 * 4 * 60
     assert np.mean(np.linalg.norm(env.foot_force, axis=2) > 1.0) > 0.3  # feet do touch
 
@@ -129,19 +140,44 @@ def test_a_trunk_on_the_ground_is_read_exactly():
 
 
 def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
-    env = LeepsEnv(EnvConfig(num_envs=2, terrain_pool_size=8))
-    env.reset()
-    for _ in range(3):
-        env.step(np.zeros((2, 12)))
+    env, exact = exact_twin(EnvConfig(num_envs=2, terrain_pool_size=8))
     c = np.cos(np.pi / 4)
-    place_base(env, 0, env.q_full[0, 4:6], z=0.12, quat_wxyz=[c, c, 0.0, 0.0])  # roll pi/2
-    env._base()  # the env's rotations follow the state placed by hand
-    env.step(np.zeros((2, 12)))
-    exact_f, exact_b = np.zeros((4, 3)), np.zeros(2, bool)
-    env.instances[0].read_contacts(exact_f, exact_b)
-    assert exact_b[1]  # a thigh or calf touches
-    np.testing.assert_array_equal(env.body_contact[0], exact_b)
-    np.testing.assert_allclose(env.foot_force[0], exact_f)
+    for e in (env, exact):
+        for _ in range(3):
+            e.step(np.zeros((2, 12)))
+        place_base(e, 0, e.q_full[0, 4:6], z=0.12, quat_wxyz=[c, c, 0.0, 0.0])  # roll pi/2
+        e._base()  # the env's rotations follow the state placed by hand
+        e.step(np.zeros((2, 12)))
+    assert exact.body_contact[0, 1]  # a thigh or calf touches
+    np.testing.assert_array_equal(env.body_contact, exact.body_contact)
+    np.testing.assert_allclose(env.foot_force, exact.foot_force)
+
+
+def test_world_contact_reads_belong_to_the_step_about_to_be_taken():
+    """EnvWorld's contact ports (unsampled) are the next step's, solved once: the step then
+    lands where a world that read nothing lands."""
+    from leeps_drake.config import SceneConfig
+    from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
+    worlds = [EnvWorld(SceneConfig(), [1] * 2) for _ in range(2)]
+    for w in worlds:
+        for k in range(2):
+            w.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.30]), np.zeros(NV))
+    rng = np.random.default_rng(3)
+    tau, ff, bc = np.zeros((2, NV)), np.zeros((2, 4, 3)), np.zeros((2, 2), bool)
+    states = np.zeros((2, 2, NQ + NV))
+    for _ in range(20):
+        a = rng.uniform(-0.5, 0.5, (2, 12))
+        assert worlds[0].begin_step(a, 0.02)
+        assert worlds[0].generalized_contact_forces(tau)
+        worlds[0].read_contacts_of([0, 1], ff, bc)
+        assert worlds[0].finish_step()
+        assert worlds[1].step(a, 0.02)
+        for w, out in zip(worlds, states):
+            w.read_state(out)
+        np.testing.assert_array_equal(states[0], states[1])
+    # Standing on the floor: the four feet carry the weight (12.5 kg A1 at 9.81 m/s^2).
+    np.testing.assert_allclose(ff[..., 2].sum(axis=1), tau[:, 5], rtol=1e-6)
+    assert np.all(ff[..., 2].sum(axis=1) > 80.0) and not bc.any()
 
 
 def proprio_rollout(config: EnvConfig, steps: int, amplitude: float, seed: int):

@@ -151,12 +151,15 @@ def test_time_out_at_8_s_is_flagged_with_an_episode_summary():
     assert [END_REASONS[r] for r in env.last_end_reason] == ["time_out"] * 2
 
 
-def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(monkeypatch):
+@pytest.mark.parametrize("where", ["begin_step", "generalized_contact_forces", "finish_step"])
+def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(monkeypatch, where):
+    """A failure in any part of a world's control period: its first physics steps, the last
+    step's contact solve (read first) or that step."""
     env = LeepsEnv(small_config())
     env.reset()
     for _ in range(5):
         env.step(np.zeros((2, 12)))
-    monkeypatch.setattr(env.worlds[0], "step", lambda actions, duration: False)
+    monkeypatch.setattr(env.worlds[0], where, lambda *args: False)
     _, r, done, infos = env.step(np.zeros((2, 12)))
     assert done.all() and infos["time_outs"].all()  # bootstrapped, not a failure
     assert infos["episode"]["rew_termination"] == 0.0
