@@ -1,5 +1,5 @@
 """The training envs' Drake worlds: K A1s, each with a PdController and its own reshapeable
-terrain box pool, in one plant, one diagram and one Simulator (`EnvWorld`); `EnvRobot` is one
+terrain box pool, in one plant, one diagram and one Context (`EnvWorld`); `EnvRobot` is one
 env's view of its robot.
 
 Drake Diagrams cannot be pickled, so each worker builds its own worlds from a config. A world is
@@ -12,7 +12,7 @@ changes the robot's actuator PD gains (per actuator, so per robot; pydrake 1.51 
 per-context gains); trunk mass is a context parameter; friction is set on the robot's feet (the
 terrain keeps mu = 1 and Drake combines 2*a*b/(a+b)).
 
-One AdvanceTo steps all K robots: measured in benchmarks/one_plant.py at 1.12-1.57x the physics
+One plant step steps all K robots: measured in benchmarks/one_plant.py at 1.12-1.57x the physics
 throughput of K separate Simulators (16 robots), and one Python call instead of K. A solver
 failure fails the whole world.
 
@@ -31,7 +31,6 @@ from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance,
                               PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
@@ -155,8 +154,14 @@ class EnvWorld:
             builder.Connect(pd.get_output_port(), plant.get_desired_state_input_port(h.model))
         builder.ExportInput(demux.get_input_port(), "actions")
         self.diagram = builder.Build()
-        self.simulator = Simulator(self.diagram)
-        self.context = self.simulator.get_mutable_context()
+        # Stepped by the plant's discrete update applied by hand, not a Simulator (see
+        # _advance): it must be the diagram's one periodic update, at the physics time step.
+        self.context = self.diagram.CreateDefaultContext()
+        self._next_state = self.diagram.AllocateDiscreteVariables()
+        update = self.diagram.GetUniquePeriodicDiscreteUpdateAttribute()
+        if update is None or abs(update.period_sec() - plant.time_step()) > 1e-12:
+            raise RuntimeError("EnvWorld: the diagram's only periodic discrete update must be "
+                               "the plant's step")
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = sg.GetMyMutableContextFromRoot(self.context)
         self._action = self.diagram.get_input_port(0).FixValue(self.context, np.zeros(12 * K))
@@ -202,10 +207,11 @@ class EnvWorld:
                             for gs in self._foot_geoms]
         self._depth_contexts = [d.GetMyContextFromRoot(self.context) for d in self.depth_sensors]
         self._time_step = plant.time_step()
-        self._physics_steps = 0
+        self._physics_steps = 0  # physics steps asked for
+        self._steps_taken = 0  # physics steps taken
         self._q_inst = np.zeros(NQ)
         self._v_inst = np.zeros(NV)
-        self.simulator.Initialize()
+        self.diagram.ExecuteInitializationEvents(self.context)
 
     def robot(self, k: int) -> "EnvRobot":
         return EnvRobot(self, k)
@@ -303,8 +309,6 @@ class EnvWorld:
         # A fresh GetMutableData() per write: a stored reference would not invalidate the
         # plant's caches (drake_bench.md addendum).
         self._action.GetMutableData().set_value(np.ravel(actions))
-        # Targets on the integer grid of physics steps: t + duration accumulated in floats
-        # lands a hair off the plant's step times and then runs 0 or 2 steps (8 in 20 000).
         n = int(round(duration / self._time_step))
         self._physics_steps += n
         return n == 1 or self._advance(self._physics_steps - 1)
@@ -314,16 +318,23 @@ class EnvWorld:
         a contact read came first). False if the solver failed."""
         return self._advance(self._physics_steps)
 
-    def _steps_taken(self) -> int:
-        return int(round(self.context.get_time() / self._time_step))
-
     def _advance(self, steps: int) -> bool:
+        """Takes physics steps until `steps` are taken. The plant's discrete update is the
+        diagram's only event, so a step is that update (forced, into a buffer kept for it)
+        written to the context, and the clock moved on: what Simulator.AdvanceTo does for it,
+        without its event bookkeeping. Bitwise the same states; against AdvanceTo, 1.5-4.8%
+        less time per env-step (16 and 28 envs, interleaved in one process), where
+        EvalUniquePeriodicDiscreteUpdate saved 0-1%."""
         try:
-            self.simulator.AdvanceTo(steps * self._time_step)
+            while self._steps_taken < steps:
+                self.diagram.CalcForcedDiscreteVariableUpdate(self.context, self._next_state)
+                self.context.SetDiscreteState(self._next_state)
+                self._steps_taken += 1
+                self.context.SetTime(self._steps_taken * self._time_step)
         except RuntimeError:
-            # Back on the grid where the failed step left the clock, so that the next call
-            # runs one period, not this one's too.
-            self._physics_steps = self._steps_taken()
+            # Asked for no more than were taken, so that the next period runs one period, not
+            # this one's too.
+            self._physics_steps = self._steps_taken
             return False
         return True
 
@@ -342,7 +353,7 @@ class EnvWorld:
                 out[k] = port.Eval(self.plant_context)[self._inst_v[k]]
         except RuntimeError:
             out[:] = np.nan
-            self._physics_steps = self._steps_taken()  # that step will not be taken
+            self._physics_steps = self._steps_taken  # that step will not be taken
             return False
         return True
 

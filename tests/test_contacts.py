@@ -180,6 +180,35 @@ def test_world_contact_reads_belong_to_the_step_about_to_be_taken():
     assert np.all(ff[..., 2].sum(axis=1) > 80.0) and not bc.any()
 
 
+def test_a_world_steps_as_drakes_simulator_would():
+    """EnvWorld applies the plant's discrete update by hand: the same states as a Simulator
+    advancing the same diagram, at dt 0.02 (one step a period) and 0.01 (two)."""
+    from pydrake.systems.analysis import Simulator
+
+    from leeps_drake.config import SceneConfig
+    from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
+    for dt in (0.02, 0.01):
+        sc = SceneConfig()
+        sc.physics.time_step = dt
+        worlds = [EnvWorld(sc, [1] * 2) for _ in range(2)]
+        for w in worlds:
+            for k in range(2):
+                w.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.32]), np.zeros(NV))
+        sim = Simulator(worlds[1].diagram, worlds[1].context)
+        sim.Initialize()
+        rng = np.random.default_rng(4)
+        states = np.zeros((2, 2, NQ + NV))
+        for i in range(15):
+            a = rng.uniform(-0.8, 0.8, (2, 12))
+            assert worlds[0].step(a, 0.02)
+            worlds[1]._action.GetMutableData().set_value(np.ravel(a))
+            sim.AdvanceTo(0.02 * (i + 1))
+            for w, out in zip(worlds, states):
+                w.read_state(out)
+            np.testing.assert_array_equal(states[0], states[1])
+        assert worlds[0].context.get_time() == pytest.approx(0.3)
+
+
 def proprio_rollout(config: EnvConfig, steps: int, amplitude: float, seed: int):
     """(steps, N, 46) proprioception under uniform random actions, and the env."""
     env = LeepsEnv(config)
