@@ -15,7 +15,8 @@ that both simulate the same states (random actions topple the robots; the env re
 bare plant leaves them lying).
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry), the same physics time step and plant settings as the
-env's worlds (scene.plant_config, no sampled output ports); its desired-state port
+env's worlds (scene.plant_config, no sampled output ports), stepped as they are (the plant's
+discrete update by hand, no Simulator: env_instance.EnvWorld._advance); its desired-state port
 is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
 either. All are measured in this run, interleaved, after a warm-up; medians over repeats.
@@ -40,7 +41,6 @@ import time
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlant
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
@@ -79,8 +79,10 @@ class BarePlant:
         h = add_a1(plant, kp=sc.pd.kp, kd=sc.pd.kd)
         add_tile_geometry(plant, tile, friction=sc.physics.friction)
         plant.Finalize()
-        self.sim = Simulator(builder.Build())
-        self.ctx = self.sim.get_mutable_context()
+        self.diagram = builder.Build()
+        self.ctx = self.diagram.CreateDefaultContext()
+        self._next = self.diagram.AllocateDiscreteVariables()
+        self._h, self._steps = sc.physics.time_step, 0
         pc = plant.GetMyMutableContextFromRoot(self.ctx)
         x, y, z, yaw = tile.start_xyz_yaw
         plant.SetPositions(pc, standing_positions(plant, h, [x, y, z + sc.spawn_height], yaw))
@@ -90,13 +92,17 @@ class BarePlant:
         self._pd, self._dt = sc.pd, config.control_dt
         self._rng = np.random.default_rng(seed)
         self._amplitude = amplitude
-        self.sim.Initialize()
+        self.diagram.ExecuteInitializationEvents(self.ctx)
 
     def step(self) -> None:
         a = self._amplitude
         self._x_des[:12] = joint_targets(self._rng.uniform(-a, a, 12), self._pd)
         self._port.GetMutableData().set_value(self._x_des)
-        self.sim.AdvanceTo(self.ctx.get_time() + self._dt)
+        for _ in range(int(round(self._dt / self._h))):  # as EnvWorld._advance steps
+            self.diagram.CalcForcedDiscreteVariableUpdate(self.ctx, self._next)
+            self.ctx.SetDiscreteState(self._next)
+            self._steps += 1
+            self.ctx.SetTime(self._steps * self._h)
 
 
 def timed(step, steps: int) -> float:
