@@ -15,8 +15,10 @@ that both simulate the same states (random actions topple the robots; the env re
 bare plant leaves them lying).
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry), the same physics time step and plant settings as the
-env's worlds (scene.plant_config, no sampled output ports), stepped as they are (the plant's
-discrete update by hand, no Simulator: env_instance.EnvWorld._advance); its desired-state port
+env's worlds (scene.plant_config, no sampled output ports), stepped by Simulator.AdvanceTo as a
+Drake user steps it (the env's worlds apply the plant's discrete update by hand instead,
+env_instance.EnvWorld._advance; the bare plant stepped that way is printed beside it and is not
+the goals' reference); its desired-state port
 is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
 either. All are measured in this run, interleaved, after a warm-up; medians over repeats.
@@ -41,6 +43,7 @@ import time
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlant
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
@@ -65,7 +68,7 @@ class BarePlant:
     time with fresh random joint targets."""
 
     def __init__(self, config: EnvConfig, kind: str, seed: int = 0, amplitude: float = 1.0,
-                 uncut: bool = False):
+                 uncut: bool = False, by_hand: bool = False):
         sc = config.scene
         tile = make_tile(kind, 0.0, np.random.default_rng(seed))
         if uncut:  # the tile's overlapping pieces fused back (layout.MAX_PIECE)
@@ -80,9 +83,11 @@ class BarePlant:
         add_tile_geometry(plant, tile, friction=sc.physics.friction)
         plant.Finalize()
         self.diagram = builder.Build()
-        self.ctx = self.diagram.CreateDefaultContext()
+        self.sim = Simulator(self.diagram)
+        self.ctx = self.sim.get_mutable_context()
         self._next = self.diagram.AllocateDiscreteVariables()
         self._h, self._steps = sc.physics.time_step, 0
+        self.step = self._step_by_hand if by_hand else self._step
         pc = plant.GetMyMutableContextFromRoot(self.ctx)
         x, y, z, yaw = tile.start_xyz_yaw
         plant.SetPositions(pc, standing_positions(plant, h, [x, y, z + sc.spawn_height], yaw))
@@ -92,12 +97,19 @@ class BarePlant:
         self._pd, self._dt = sc.pd, config.control_dt
         self._rng = np.random.default_rng(seed)
         self._amplitude = amplitude
-        self.diagram.ExecuteInitializationEvents(self.ctx)
+        self.sim.Initialize()
 
-    def step(self) -> None:
+    def _targets(self) -> None:
         a = self._amplitude
         self._x_des[:12] = joint_targets(self._rng.uniform(-a, a, 12), self._pd)
         self._port.GetMutableData().set_value(self._x_des)
+
+    def _step(self) -> None:
+        self._targets()
+        self.sim.AdvanceTo(self.ctx.get_time() + self._dt)
+
+    def _step_by_hand(self) -> None:
+        self._targets()
         for _ in range(int(round(self._dt / self._h))):  # as EnvWorld._advance steps
             self.diagram.CalcForcedDiscreteVariableUpdate(self.ctx, self._next)
             self.ctx.SetDiscreteState(self._next)
@@ -313,7 +325,8 @@ def main():
 
     bare = BarePlant(base, args.kind, amplitude=amp)
     uncut = BarePlant(base, args.kind, amplitude=amp, uncut=True)
-    runs = {("bare", 1, 1): bare.step, ("uncut", 1, 1): uncut.step}
+    hand = BarePlant(base, args.kind, amplitude=amp, by_hand=True)
+    runs = {("bare", 1, 1): bare.step, ("uncut", 1, 1): uncut.step, ("hand", 1, 1): hand.step}
     to_close = []
     for n in args.envs:
         # n bare plants stepped in turn: what Drake alone costs with n worlds in one process.
@@ -358,10 +371,14 @@ def main():
     print(f"\nbare plant (1 A1, 1 process): {bare_rate:9.0f} policy steps/s (its tile in "
           f"{bare.num_boxes} boxes; fused back into {uncut.num_boxes}: "
           f"{med[('uncut', 1, 1)]:.0f} steps/s, {med[('uncut', 1, 1)] / bare_rate:.2f}x)")
+    hand_rate = med[("hand", 1, 1)]
+    env_rates = ", ".join(f"{n} envs {med[('env', n, 1)] / hand_rate:.2f}x" for n in args.envs)
+    print(f"bare plant stepped by hand, as the env's worlds are (no Simulator): {hand_rate:.0f} "
+          f"steps/s ({hand_rate / bare_rate:.2f}x); per core against it: {env_rates}")
     print(f"{'envs':>5} {'procs':>5} {'':>8} {'env-steps/s':>12} {'per proc':>9} "
           f"{'x bare':>7} {'paired':>7} {'x bare*n':>9} {'x 1 proc':>8}  goal")
     for (name, n, procs), rate in med.items():
-        if name in ("bare", "bareN", "uncut"):
+        if name in ("bare", "bareN", "uncut", "hand"):
             continue
         goal = ">= 0.85 (per core)" if procs == 1 else (
             f">= 1.8 (ceilings here: busy loop {busy_scaling:.2f}, bare plants "
