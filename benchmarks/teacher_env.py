@@ -6,8 +6,9 @@
 What a rollout worker sees in training: `--envs` LeepsEnv envs on the checkpoint's env config
 and curriculum (worker 0's kinds and levels), actions sampled from the teacher's Gaussian (as in
 training), auto-resets and new tiles included. Prints env-steps/s (policy inference included)
-and the time per env-step of each part: policy, physics (AdvanceTo), contacts, observations and
-rewards, resets, and of resets the tile pouring (`EnvWorld.set_tile`). The robots-per-world
+and the time per env-step of each part: policy, physics (the worlds' steps, their contact
+solves included), contacts, observations and rewards, resets, and of resets the tile pouring
+(`EnvWorld.set_tile`). The robots-per-world
 settings run in turn, `--repeats` rounds; pause a training run first (kill -STOP), the figures
 are per process on an otherwise idle machine.
 """
