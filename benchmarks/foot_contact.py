@@ -67,7 +67,7 @@ def step_start_feet(env) -> np.ndarray:
 
 
 class Tally:
-    """What `measure` counts, filled at each env-step's contact read (before its last physics step)."""
+    """What `measure` counts, filled at each env-step's contact read (before its last step)."""
 
     def __init__(self):
         self.counts = dict(steps=0, exact=0, body=0, two_pieces=0, calf_steps=0)
@@ -82,7 +82,9 @@ class Tally:
                 for k, h in enumerate(world.handles) for j, name in enumerate(CALF_NAMES)}
         return self._calf
 
-    def add(self, env, residual: np.ndarray) -> None:
+    def add(self, env, residual: np.ndarray, failed: np.ndarray) -> None:
+        if failed.any():  # the world's contact solve failed: nothing to read (or count)
+            return
         world = env.worlds[0]
         slot, calf = world._slot, self.calf_bodies(world)
         n = env.num_envs
@@ -145,7 +147,7 @@ def measure(ckpt, kind: str, level: int, num_envs: int, steps: int, seed: int = 
     def read_and_tally(failed):
         residual[:] = np.nan
         read(failed)
-        tally.add(env, residual)
+        tally.add(env, residual, failed)
 
     env_module.foot_forces_from_generalized = keep_residual
     env._read_contacts = read_and_tally

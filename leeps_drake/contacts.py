@@ -13,8 +13,9 @@ residual above the env's `contact_tolerance` means something other than a foot c
 exact loop for that env only. The kinematics are those of the state at the *start* of the step
 (SAP's contact Jacobian is evaluated there; the env reads both just before the step,
 env_instance.EnvWorld): the estimate matched ContactResults to within 0.15 N at dt 0.02 and
-0.17 N at 0.01 and 0.005 on rough and stairs terrain, random actions (tests/test_contacts.py;
-the contact point here is the sphere's bottom, Drake's lies mid-penetration).
+0.17 N at 0.01 on rough and stairs terrain, random actions (tests/test_contacts.py; 0.17 N at
+0.005 in a one-off run of the same; the contact point here is the sphere's bottom, Drake's lies
+mid-penetration).
 
 Conventions: generalized velocities [w_WB (3), v_WB (3), joint rates] in the world frame for the
 base; foot forces are the forces on the feet, world frame, legs FL FR RL RR; the contact point is

@@ -1,5 +1,5 @@
 """The batched LEEPS training environment: N A1s in reused Drake worlds of up to
-`robots_per_world` robots each (env_instance.EnvWorld: one plant and Simulator per world).
+`robots_per_world` robots each (env_instance.EnvWorld: one plant and one Context per world).
 
 `LeepsEnv(config).reset()` -> obs dict; `.step(actions (N, 12))` -> (obs, rewards, dones,
 infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Observation groups
@@ -208,9 +208,11 @@ class LeepsEnv:
         self._read_contacts(failed)
         t2 = time.perf_counter()
         for w, (world, span) in enumerate(zip(self.worlds, self._spans)):
-            if ok[w] and not world.finish_step():
+            if ok[w] and not world.finish_step():  # (its contact solve succeeded above)
                 ok[w] = False
                 failed[span] = True
+                self.foot_force[span] = 0.0
+                self.body_contact[span] = False
             world.read_state(qv[span])
         self.world_failures += ok.count(False)
         t3 = time.perf_counter()

@@ -123,7 +123,7 @@ class EnvConfig:
     # it (rounded up to POOL_GROWTH): every pool box costs physics time, parked or not (16 envs:
     # 227-239 us per env-step with 160 boxes, 215 with 48, 206-208 with 8).
     terrain_pool_size: int = 16
-    # Envs per Drake world (one plant and Simulator stepping them together; env_instance.py;
+    # Envs per Drake world (one plant and one Context stepping them together; env_instance.py;
     # a solver failure resets the whole world). 20 envs driven by the teacher (iteration
     # 19120, benchmarks/results/teacher_env.txt): 1868-1959 env-steps/s with 10 per world,
     # 1842-1924 with 5, 1611-1656 with 1 and 1548-1703 with 20.

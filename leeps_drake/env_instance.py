@@ -320,7 +320,9 @@ class EnvWorld:
 
     def _advance(self, steps: int) -> bool:
         """Takes physics steps until `steps` are taken. The plant's discrete update is the
-        diagram's only event, so a step is that update (forced, into a buffer kept for it)
+        diagram's one periodic update (checked at build; the plant, SceneGraph, the PD
+        primitives and the C++ RgbdSensors declare no other events, and a test steps a world
+        bitwise as a Simulator does), so a step is that update (forced, into a buffer kept for it)
         written to the context, and the clock moved on: what Simulator.AdvanceTo does for it,
         without its event bookkeeping. Bitwise the same states; against AdvanceTo, 1.5-4.8%
         less time per env-step (16 and 28 envs, interleaved in one process), where
@@ -411,6 +413,8 @@ class EnvRobot:
         self.world.set_state(self.k, q, v)
 
     def read_contacts(self, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
+        """EnvWorld.read_contacts: the contacts of the physics step that the current state and
+        actions are about to take (after LeepsEnv.step, the next step's, solved here)."""
         self.world.read_contacts(self.k, foot_force, body_contact)
 
     def render_depth(self) -> np.ndarray:

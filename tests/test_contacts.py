@@ -110,12 +110,14 @@ def test_env_foot_forces_match_contact_results(time_step):
     errors = []
     for _ in range(60):
         a = rng.uniform(-0.7, 0.7, size=(4, 12))
-        env.step(a)
+        _, _, done, _ = env.step(a)
         exact.step(a)
-        np.testing.assert_array_equal(env.q_full, exact.q_full)  # reads change no physics
+        # ContactResults reads (all of them in the twin) change no physics.
+        np.testing.assert_array_equal(env.q_full, exact.q_full)
         np.testing.assert_array_equal(env.body_contact, exact.body_contact)
-        errors.append(np.abs(env.foot_force - exact.foot_force).max())
-    assert max(errors) < 0.2  # [N]; feet carry ~30 N each
+        live = ~done  # a reset env's next read is the next episode's
+        errors += list(np.abs(env.foot_force[live] - exact.foot_force[live]).max(axis=(1, 2)))
+    assert len(errors) > 200 and max(errors) < 0.2  # [N]; feet carry ~30 N each
     # The estimate, not the fallback, was used (25 of 240 here at dt 0.02 fell back: rough and
     # stairs at level 9, random actions, and feet on two overlapping pieces of ground).
     assert exact.exact_contact_reads == 4 * 60
@@ -150,15 +152,19 @@ def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
         e.step(np.zeros((2, 12)))
     assert exact.body_contact[0, 1]  # a thigh or calf touches
     np.testing.assert_array_equal(env.body_contact, exact.body_contact)
-    np.testing.assert_allclose(env.foot_force, exact.foot_force)
+    np.testing.assert_allclose(env.foot_force[0], exact.foot_force[0])  # env 0 read exactly
 
 
-def test_world_contact_reads_belong_to_the_step_about_to_be_taken():
-    """EnvWorld's contact ports (unsampled) are the next step's, solved once: the step then
-    lands where a world that read nothing lands."""
+@pytest.mark.parametrize("time_step", [0.02, 0.01])
+def test_world_contact_reads_belong_to_the_step_about_to_be_taken(time_step):
+    """EnvWorld's contact ports (unsampled) are the period's last step's, read before it and
+    solved once: the step then lands where a world that read nothing lands (at dt 0.01 the
+    read comes after the period's first physics step)."""
     from leeps_drake.config import SceneConfig
     from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
-    worlds = [EnvWorld(SceneConfig(), [1] * 2) for _ in range(2)]
+    sc = SceneConfig()
+    sc.physics.time_step = time_step
+    worlds = [EnvWorld(sc, [1] * 2) for _ in range(2)]
     for w in worlds:
         for k in range(2):
             w.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.30]), np.zeros(NV))
@@ -178,6 +184,36 @@ def test_world_contact_reads_belong_to_the_step_about_to_be_taken():
     # Standing on the floor: the four feet carry the weight (12.5 kg A1 at 9.81 m/s^2).
     np.testing.assert_allclose(ff[..., 2].sum(axis=1), tau[:, 5], rtol=1e-6)
     assert np.all(ff[..., 2].sum(axis=1) > 80.0) and not bc.any()
+
+
+def test_a_failed_contact_solve_leaves_the_world_one_period_per_step():
+    """A RuntimeError from Drake in the last step's contact solve (dt 0.01: after the period's
+    first physics step) fails the period; the next one takes exactly two steps again."""
+    from leeps_drake.config import SceneConfig
+    from leeps_drake.env_instance import NV, EnvWorld, standing_q
+    sc = SceneConfig()
+    sc.physics.time_step = 0.01
+    world = EnvWorld(sc, [1] * 2)
+    for k in range(2):
+        world.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.32]), np.zeros(NV))
+    tau = np.zeros((2, NV))
+    assert world.step(np.zeros((2, 12)), 0.02)
+
+    class Failing:
+        def Eval(self, context):
+            raise RuntimeError("SAP did not converge (stand-in)")
+
+    ports, world._tau_ports = world._tau_ports, [Failing()] * 2
+    assert world.begin_step(np.zeros((2, 12)), 0.02)
+    assert not world.generalized_contact_forces(tau)
+    assert np.isnan(tau).all()
+    world._tau_ports = ports
+    taken = world._steps_taken
+    assert taken == 3 and world.context.get_time() == pytest.approx(0.03)
+    assert world.begin_step(np.zeros((2, 12)), 0.02)
+    assert world.generalized_contact_forces(tau) and world.finish_step()
+    assert world._steps_taken == taken + 2
+    assert world.context.get_time() == pytest.approx(0.05)
 
 
 def test_a_world_steps_as_drakes_simulator_would():
