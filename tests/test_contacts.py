@@ -155,19 +155,27 @@ def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
     np.testing.assert_allclose(env.foot_force[0], exact.foot_force[0])  # env 0 read exactly
 
 
+def floor_worlds(time_step: float, count: int, base_z: float) -> list:
+    """`count` EnvWorlds of 2 robots without tiles at physics dt `time_step`, each robot in the
+    pit at rest with its base `base_z` above the floor (z = -1)."""
+    from leeps_drake.config import SceneConfig
+    from leeps_drake.env_instance import NV, EnvWorld, standing_q
+    sc = SceneConfig()
+    sc.physics.time_step = time_step
+    worlds = [EnvWorld(sc, [1] * 2) for _ in range(count)]
+    for w in worlds:
+        for k in range(2):
+            w.set_state(k, standing_q([0.0, 0.0, -1.0 + base_z]), np.zeros(NV))
+    return worlds
+
+
 @pytest.mark.parametrize("time_step", [0.02, 0.01])
 def test_world_contact_reads_belong_to_the_step_about_to_be_taken(time_step):
     """EnvWorld's contact ports (unsampled) are the period's last step's, read before it and
     solved once: the step then lands where a world that read nothing lands (at dt 0.01 the
     read comes after the period's first physics step)."""
-    from leeps_drake.config import SceneConfig
-    from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
-    sc = SceneConfig()
-    sc.physics.time_step = time_step
-    worlds = [EnvWorld(sc, [1] * 2) for _ in range(2)]
-    for w in worlds:
-        for k in range(2):
-            w.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.30]), np.zeros(NV))
+    from leeps_drake.env_instance import NQ, NV
+    worlds = floor_worlds(time_step, 2, 0.30)
     rng = np.random.default_rng(3)
     tau, ff, bc = np.zeros((2, NV)), np.zeros((2, 4, 3)), np.zeros((2, 2), bool)
     states = np.zeros((2, 2, NQ + NV))
@@ -189,13 +197,8 @@ def test_world_contact_reads_belong_to_the_step_about_to_be_taken(time_step):
 def test_a_failed_contact_solve_leaves_the_world_one_period_per_step():
     """A RuntimeError from Drake in the last step's contact solve (dt 0.01: after the period's
     first physics step) fails the period; the next one takes exactly two steps again."""
-    from leeps_drake.config import SceneConfig
-    from leeps_drake.env_instance import NV, EnvWorld, standing_q
-    sc = SceneConfig()
-    sc.physics.time_step = 0.01
-    world = EnvWorld(sc, [1] * 2)
-    for k in range(2):
-        world.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.32]), np.zeros(NV))
+    from leeps_drake.env_instance import NV
+    (world,) = floor_worlds(0.01, 1, 0.32)
     tau = np.zeros((2, NV))
     assert world.step(np.zeros((2, 12)), 0.02)
 
@@ -221,15 +224,9 @@ def test_a_world_steps_as_drakes_simulator_would():
     advancing the same diagram, at dt 0.02 (one step a period) and 0.01 (two)."""
     from pydrake.systems.analysis import Simulator
 
-    from leeps_drake.config import SceneConfig
-    from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
+    from leeps_drake.env_instance import NQ, NV
     for dt in (0.02, 0.01):
-        sc = SceneConfig()
-        sc.physics.time_step = dt
-        worlds = [EnvWorld(sc, [1] * 2) for _ in range(2)]
-        for w in worlds:
-            for k in range(2):
-                w.set_state(k, standing_q([0.0, 0.0, -1.0 + 0.32]), np.zeros(NV))
+        worlds = floor_worlds(dt, 2, 0.32)
         sim = Simulator(worlds[1].diagram, worlds[1].context)
         sim.Initialize()
         rng = np.random.default_rng(4)
