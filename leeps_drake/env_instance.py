@@ -27,8 +27,9 @@ that last step's contacts, and `finish_step`; `step` does both for callers that 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance,
-                              PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
+from pydrake.geometry import (AddContactMaterial, Box, Convex, DefaultProximityProperties,
+                              GeometryInstance, PerceptionProperties, ProximityProperties, Rgba,
+                              RoleAssign, SceneGraphConfig)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
@@ -110,6 +111,12 @@ class EnvWorld:
         self.num_robots = K = len(pool_sizes)
         builder = DiagramBuilder()
         plant, sg = add_plant(builder, config, sampled_outputs=False)
+        # Drake's default proximity properties give every geometry a hydroelastic modulus and
+        # resolution hint. With compliance 'undefined' no contact uses them (point contact), but
+        # each ChangeShape then also files the new shape for deformable contact. Without them
+        # set_tile takes 14-17% less time; the states are bitwise the same.
+        sg.set_config(SceneGraphConfig(default_proximity_properties=DefaultProximityProperties(
+            hydroelastic_modulus=None, resolution_hint=None)))
         self.plant, self.scene_graph = plant, sg
         self.handles = [add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name=f"a1_{k}")
                         for k in range(K)]

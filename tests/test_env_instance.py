@@ -88,3 +88,16 @@ def test_perception_twins_follow_their_collision_boxes():
         tile = make_tile(kind, 0.5, np.random.default_rng(1))
         world.set_tile(0, tile)
         assert world_boxes(world, 0, visual=True) == world_boxes(world, 0) == tile_boxes(tile)
+
+
+def test_terrain_boxes_carry_no_hydroelastic_defaults_for_changeshape_to_copy():
+    """With compliance 'undefined' no contact reads a hydroelastic modulus or resolution hint;
+    a shape carrying them is filed for deformable contact on every ChangeShape (EnvWorld)."""
+    world = EnvWorld(SceneConfig(), [32])
+    world.set_tile(0, make_tile("stairs", 0.5, np.random.default_rng(1)))
+    inspector = world.scene_graph.get_query_output_port().Eval(world.sg_context).inspector()
+    for g in world._pools[0] + world._foot_geoms[0]:
+        props = inspector.GetProximityProperties(g)
+        assert not props.HasProperty("hydroelastic", "resolution_hint")
+        assert not props.HasProperty("hydroelastic", "hydroelastic_modulus")
+        assert props.HasProperty("material", "coulomb_friction")
