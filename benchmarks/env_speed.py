@@ -2,6 +2,7 @@
 
     python benchmarks/env_speed.py [--quick] [--steps 200] [--repeats 3] [--kind flat]
         [--actions zero] [--robots-per-world N] [--malloc auto|tcmalloc|system]
+        [--rounds 40] [--chunk 20]
 
 "bare*n" = n such bare plants stepped in turn in one process (Drake's own cost of n worlds).
 "paired" = the median over rounds of (rate / the bare plant's rate in the same round; for the
@@ -30,6 +31,13 @@ that step together (as the chunks rows do) against the same n in one process.
 "each alone": the env and the bare plant again, each in a fresh process holding nothing else (a
 training worker holds only its envs; in the table above they share one process with the n bare
 plants and the others, stepped in turn), run one after another, bare first and last.
+"interleaved": the goal's per-core ratio taken chunk by chunk: a fresh process holds the env, the
+bare plant, a second bare plant (another seed) and n bare plants, and steps them in turn in
+chunks of --chunk policy steps, the order flipped every round, for --rounds rounds; printed: the
+quartiles of env / bare over the rounds, those of second bare / bare (the method's own spread),
+of n bare plants in turn / bare and of env / n bare plants, and the env's
+physics share (LeepsEnv.timing: its worlds' steps and contact solves), which splits the ratio
+into what the env's physics per robot and the rest of its step cost against one bare plant step.
 RSS per env (goal <= 20 MB): process RSS before/after building and resetting N envs, in a fresh
 process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
@@ -281,6 +289,55 @@ def alone_rates(ctx, config: EnvConfig, kind: str, steps: int, warmup: int, repe
     return bare, env
 
 
+def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, warmup: int,
+                       amplitude: float, out) -> None:
+    env = LeepsEnv(config)
+    env.reset()
+    n = config.num_envs
+    plants = [BarePlant(config, kind, seed=k, amplitude=amplitude) for k in range(n)]
+    steps = {"bare": (BarePlant(config, kind, amplitude=amplitude).step, 1),
+             "twin": (BarePlant(config, kind, seed=1, amplitude=amplitude).step, 1),
+             "bareN": (lambda: [p.step() for p in plants], n),
+             "env": (env_stepper(env, n, amplitude=amplitude), n)}
+    for step, _ in steps.values():
+        timed(step, warmup)
+    rates = {k: [] for k in steps}
+    physics = wall = 0.0
+    for r in range(rounds):
+        for k in (list(steps) if r % 2 == 0 else list(steps)[::-1]):
+            step, count = steps[k]
+            p0 = env.timing["physics"]
+            dt = timed(step, chunk)
+            rates[k].append(count * chunk / dt)
+            if k == "env":
+                physics += env.timing["physics"] - p0
+                wall += dt
+    out.put(({k: np.array(v) for k, v in rates.items()}, physics / wall))
+
+
+def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warmup: int,
+                amplitude: float) -> dict:
+    """The env and the bare plant in one fresh process that holds only them, a second bare
+    plant (another seed) and n bare plants stepped in turn, stepped in alternating chunks of
+    `chunk` policy steps (the order flipped every round): on a machine whose speed moves by tens
+    of percent within seconds, only a ratio taken chunk by chunk compares them under the same
+    conditions. Returns the quartiles of env / bare, second bare / bare (the method's own
+    spread), n bare / bare (what stepping n robots' worth of Drake data in turn costs against
+    one plant kept in cache) and env / n bare, and the env's physics share (its worlds' steps
+    and contact solves over its wall time)."""
+    out = ctx.Queue()
+    p = ctx.Process(target=_interleaved_child, args=(config, kind, chunk, rounds, warmup,
+                                                     amplitude, out))
+    p.start()
+    rates, share = out.get()
+    p.join()
+    q = lambda x: np.percentile(x, [25, 50, 75])  # noqa: E731
+    return {"env": q(rates["env"] / rates["bare"]), "twin": q(rates["twin"] / rates["bare"]),
+            "bareN": q(rates["bareN"] / rates["bare"]), "envN": q(rates["env"] / rates["bareN"]),
+            "share": share, "bare": float(np.median(rates["bare"])),
+            "env_rate": float(np.median(rates["env"]))}
+
+
 def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
     """(RSS before [MB], MB per env) of building and resetting config.num_envs envs."""
     parent, child = ctx.Pipe()
@@ -299,6 +356,10 @@ def main():
     ap.add_argument("--kind", default="flat", help="terrain kind of every env and the bare plant")
     ap.add_argument("--envs", type=int, nargs="+", default=[16, 64])
     ap.add_argument("--busy-seconds", type=float, default=1.5)
+    ap.add_argument("--rounds", type=int, default=40,
+                    help="rounds of the interleaved measurement (0: skip it)")
+    ap.add_argument("--chunk", type=int, default=20,
+                    help="policy steps per chunk of the interleaved measurement")
     ap.add_argument("--robots-per-world", type=int, default=None,
                     help="envs per Drake world (default: EnvConfig's)")
     ap.add_argument("--actions", choices=["random", "zero"], default="random",
@@ -312,6 +373,7 @@ def main():
     reexec_with(args.malloc)  # the bare plants, the envs and the workers on one allocator
     if args.quick:
         args.steps, args.repeats, args.envs, args.busy_seconds = 5, 1, [2, 4], 0.2
+        args.rounds, args.chunk = min(args.rounds, 4), 5
     warmup = max(args.steps // 4, 2)
     ctx = mp.get_context("spawn")
     base = EnvConfig(curriculum=CurriculumConfig(kinds=[args.kind]))
@@ -363,6 +425,8 @@ def main():
         paired[("chunks", n, 2)] = med[("chunks", n, 2)] / after
         med[("bareN", n, 2)] = bare_two_process(ctx, base, args.kind, n, args.steps, warmup,
                                                 args.repeats, amp)
+    inter = {n: interleaved(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.chunk,
+                            args.rounds, warmup, amp) for n in args.envs} if args.rounds else {}
     alone = {n: alone_rates(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.steps,
                             warmup, args.repeats, amp) for n in args.envs}
     bare_rate = med[("bare", 1, 1)]
@@ -395,6 +459,17 @@ def main():
               f"steps/s (runs {', '.join(f'{x:.0f}' for x in b)}): env / mean of the bare runs "
               f"before and after it {', '.join(f'{x:.2f}' for x in pairs)}, median "
               f"{np.median(pairs):.2f}  (goal >= 0.85 per core)")
+    for n, m in inter.items():
+        e, t, share = m["env"], m["twin"], m["share"]
+        print(f"interleaved, in a fresh process ({args.rounds} rounds of {args.chunk} steps): {n} "
+              f"envs / bare plant median {e[1]:.2f} (IQR {e[0]:.2f}-{e[2]:.2f}; {m['env_rate']:.0f} "
+              f"against {m['bare']:.0f} steps/s)  (goal >= 0.85 per core); a second bare plant / "
+              f"the bare plant {t[1]:.2f} (IQR {t[0]:.2f}-{t[2]:.2f}), the method's own spread. "
+              f"Physics is {share:.2f} of the env's time: per robot it costs "
+              f"{share / e[1]:.2f}x the bare plant's whole step, the rest of the env "
+              f"{(1 - share) / e[1]:.2f}x. {n} bare plants in turn / the bare plant "
+              f"{m['bareN'][1]:.2f} (IQR {m['bareN'][0]:.2f}-{m['bareN'][2]:.2f}); the env / "
+              f"them {m['envN'][1]:.2f} (IQR {m['envN'][0]:.2f}-{m['envN'][2]:.2f})")
     for n in args.envs:
         r, r2 = med[("bareN", n, 1)], med[("bareN", n, 2)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "

@@ -1,0 +1,128 @@
+"""What one robot's physics step costs when a process steps many robots in turn.
+
+    python benchmarks/robots_in_turn.py [--actions random|zero] [--rounds 24] [--chunk 20]
+
+env_speed.py's per-core goal compares a batch of envs with one bare plant: one A1 on its tile,
+whose data stays in cache from one step to the next. Here the env's own worlds (EnvWorld, the
+robots placed, randomized and reset by LeepsEnv, then stepped directly with no observation,
+reward or contact work) and bare plants are stepped in chunks of --chunk policy steps in turn,
+the order flipped every round, all in this process; each is printed per robot step and as a
+ratio to the bare plant taken round by round. Variants: the bare plant on Boxes (the goal's
+reference) and on Convex hulls (what the worlds' pools hold); 1, 4 and 16 one-robot worlds; two
+8-robot worlds (16 envs, the default), with and without domain randomization and reset noise,
+and with every robot given the same actions; 16 bare plants in turn.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform
+
+REPO = Path(__file__).resolve().parents[1]
+for path in (REPO, REPO / "benchmarks"):
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
+
+from env_speed import BarePlant  # noqa: E402
+from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv  # noqa: E402
+from leeps_drake.env_config import RandomizationConfig  # noqa: E402
+from leeps_drake.env_instance import box_hull  # noqa: E402
+from leeps_drake.terrain import drake_geometry  # noqa: E402
+
+NO_RANDOMIZATION = RandomizationConfig(added_mass=[0.0, 0.0], motor_strength=[1.0, 1.0],
+                                       friction=[1.0, 1.0], latency_steps=[0, 0], xy_noise=0.0,
+                                       yaw_noise=0.0, joint_noise=0.0)
+
+
+def hull_bare_plant(config: EnvConfig, amplitude: float) -> BarePlant:
+    """The bare plant with its tile's boxes registered as Convex hulls (the floor stays a Box)."""
+    register = drake_geometry._register
+
+    def as_hull(plant, body, X_BG, shape, name, friction, rgba):
+        if isinstance(shape, Box) and "floor" not in name:
+            size = np.array([shape.width(), shape.depth(), shape.height()])
+            shape = box_hull(X_BG.translation(), size, X_BG.rotation().matrix())
+            X_BG = RigidTransform()
+        return register(plant, body, X_BG, shape, name, friction, rgba)
+    drake_geometry._register = as_hull
+    try:
+        return BarePlant(config, "flat", amplitude=amplitude)
+    finally:
+        drake_geometry._register = register
+
+
+def world_stepper(config: EnvConfig, amplitude: float, rng, same_actions: bool = False):
+    """(step, robots): the env's worlds built, reset and settled by LeepsEnv, then stepped
+    directly (EnvWorld.step) with fresh uniform actions."""
+    env = LeepsEnv(config)
+    env.reset()
+    for _ in range(30):
+        env.step(rng.uniform(-amplitude, amplitude, (config.num_envs, 12)))
+    worlds = env.worlds
+
+    def step():
+        a = rng.uniform(-amplitude, amplitude, 12)
+        for w in worlds:
+            actions = (np.tile(a, (w.num_robots, 1)) if same_actions
+                       else rng.uniform(-amplitude, amplitude, (w.num_robots, 12)))
+            w.step(actions, config.control_dt)
+    return step, config.num_envs
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--actions", choices=["random", "zero"], default="random")
+    ap.add_argument("--rounds", type=int, default=24)
+    ap.add_argument("--chunk", type=int, default=20)
+    args = ap.parse_args(argv)
+    if args.rounds < 1 or args.chunk < 1:
+        raise SystemExit("robots_in_turn.py: error: --rounds and --chunk must be >= 1")
+    amp = 1.0 if args.actions == "random" else 0.0
+    base = EnvConfig(curriculum=CurriculumConfig(kinds=["flat"]))
+    rng = np.random.default_rng(0)
+    plants = [BarePlant(base, "flat", seed=k, amplitude=amp) for k in range(16)]
+    variants = {
+        "bare plant (Boxes)": (BarePlant(base, "flat", amplitude=amp).step, 1),
+        "bare plant (Convex hulls)": (hull_bare_plant(base, amp).step, 1),
+        "16 bare plants in turn": (lambda: [p.step() for p in plants], 16),
+    }
+    for m in (1, 4, 16):
+        variants[f"{m} one-robot world(s)"] = world_stepper(
+            dataclasses.replace(base, num_envs=m, robots_per_world=1), amp, rng)
+    sixteen = dataclasses.replace(base, num_envs=16)
+    variants["2 eight-robot worlds"] = world_stepper(sixteen, amp, rng)
+    variants["2 eight-robot worlds, no DR"] = world_stepper(
+        dataclasses.replace(sixteen, randomization=NO_RANDOMIZATION), amp, rng)
+    variants["2 eight-robot worlds, no DR, same actions"] = world_stepper(
+        dataclasses.replace(sixteen, randomization=NO_RANDOMIZATION), amp, rng,
+        same_actions=True)
+    names = list(variants)
+    for step, _ in variants.values():
+        for _ in range(args.chunk):
+            step()
+    per_robot = {k: [] for k in names}
+    for r in range(args.rounds):
+        for k in (names if r % 2 == 0 else names[::-1]):
+            step, robots = variants[k]
+            t0 = time.perf_counter()
+            for _ in range(args.chunk):
+                step()
+            per_robot[k].append((time.perf_counter() - t0) / (args.chunk * robots))
+    ref = np.array(per_robot[names[0]])
+    print(f"flat, {args.actions} actions, {args.rounds} rounds of {args.chunk} policy steps; "
+          f"per robot step, median; ratio to the bare plant (Boxes) round by round: median "
+          f"(IQR)")
+    for k in names:
+        v = np.array(per_robot[k])
+        q = np.percentile(v / ref, [25, 50, 75])
+        print(f"  {k:42s} {np.median(v) * 1e6:7.0f} us  {q[1]:.2f} ({q[0]:.2f}-{q[2]:.2f})")
+
+
+if __name__ == "__main__":
+    main()
