@@ -129,17 +129,28 @@ def _aligned_box_piece(center, size, grid: GridSpec):
 
 def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np.ndarray]:
     height = np.full((grid.nx, grid.ny), floor_z)
-    # Fixpoint: stacks (a rock on a step on the slab) need one pass per layer.
-    for _ in range(len(pieces) + 1):
-        changed = False
-        for sx, sy, lo, hi in pieces:
-            g = height[sx, sy]
-            new = np.where((lo <= g + TOUCH_EPS) & (hi > g), hi, g)
-            if np.any(new != g):
-                height[sx, sy] = new
-                changed = True
-        if not changed:
-            break
+    # A cell's height is the least fixpoint of "a piece whose bottom the height reaches (within
+    # TOUCH_EPS) and whose top is higher lifts it to its top", the same in any order of the
+    # pieces: no order can jump past that fixpoint, since the piece that did would apply at it.
+    if all(np.ndim(lo) == 0 for _, _, lo, _ in pieces):
+        # Unrotated boxes only (scalar bottoms): bottom-up, one pass reaches it. A piece that
+        # cannot stand on the height so far floats above it, and every later piece's bottom is
+        # as high, so none of them can raise that height either.
+        for sx, sy, lo, hi in sorted(pieces, key=lambda piece: piece[2]):
+            g = height[sx, sy]  # a view
+            np.copyto(g, hi, where=(lo <= g + TOUCH_EPS) & (hi > g))
+    else:
+        # Tilted pieces' bottoms vary by cell: passes until nothing changes (one per layer).
+        for _ in range(len(pieces) + 1):
+            changed = False
+            for sx, sy, lo, hi in pieces:
+                g = height[sx, sy]
+                new = np.where((lo <= g + TOUCH_EPS) & (hi > g), hi, g)
+                if np.any(new != g):
+                    height[sx, sy] = new
+                    changed = True
+            if not changed:
+                break
     ceiling = np.full((grid.nx, grid.ny), NO_CEILING)
     for sx, sy, lo, hi in pieces:
         g = height[sx, sy]

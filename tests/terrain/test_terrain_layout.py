@@ -50,14 +50,26 @@ def hand_built_boxes():
             ((1.4, 0.95, 0.2), (0.5, 0.5, 0.2)), ((0.1, 0.2, 0.0), (0.0, 0.2, 0.1))]
 
 
-@pytest.mark.parametrize("kind", sorted(GENERATORS) + ["hand-built"])
+def stacked_top_down():
+    """A rock on a step on a slab, a box on the rock, and a ceiling over the step, listed top
+    first: each rests on one listed after it."""
+    return [((0.2, 0.0, 0.45), (0.1, 0.1, 0.1)), ((0.2, 0.0, 0.3), (0.2, 0.2, 0.2)),
+            ((0.5, 0.0, 0.7), (0.6, 0.4, 0.05)), ((0.3, 0.0, 0.1), (0.6, 0.6, 0.2)),
+            ((0.0, 0.0, -0.5), (2.0, 2.0, 1.0))]
+
+
+@pytest.mark.parametrize("kind", sorted(GENERATORS) + ["hand-built", "stacked top-down"])
 def test_axis_aligned_boxes_give_the_same_maps_as_their_planes(kind):
     """rasterize_boxes' shortcut for unrotated boxes: bit for bit the general plane tests,
-    cells on a face included (heightmap.FACE_EPS)."""
-    if kind == "hand-built":
+    cells on a face included (heightmap.FACE_EPS), in whatever order the boxes are listed."""
+    if kind in ("hand-built", "stacked top-down"):
         grid = GridSpec.covering(-1.0, 1.5, -1.0, 1.0, 0.05)
-        boxes = [(np.array(c), np.array(s), np.eye(3)) for c, s in hand_built_boxes()]
+        listed = hand_built_boxes() if kind == "hand-built" else stacked_top_down()
+        boxes = [(np.array(c), np.array(s), np.eye(3)) for c, s in listed]
         fast = rasterize_boxes(*stack(boxes), grid)
+        if kind == "stacked top-down":  # the box on the rock tops the stack: 0.5 m
+            i, j = np.argmin(np.abs(grid.xs - 0.2)), np.argmin(np.abs(grid.ys))
+            assert fast[0][i, j] == pytest.approx(0.5)
     else:
         tile = make_tile(kind, 0.5, np.random.default_rng(2))
         boxes = list(zip(tile.box_centers, tile.box_sizes, tile.box_rotations))
