@@ -370,6 +370,8 @@ def main():
                     help="the allocator of this process and every one it starts "
                     "(leeps_drake/malloc.py; auto: tcmalloc if installed)")
     args = ap.parse_args()
+    if args.rounds < 0 or args.chunk < 1:
+        ap.error("--rounds must be >= 0 and --chunk >= 1")
     reexec_with(args.malloc)  # the bare plants, the envs and the workers on one allocator
     if args.quick:
         args.steps, args.repeats, args.envs, args.busy_seconds = 5, 1, [2, 4], 0.2
