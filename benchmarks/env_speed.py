@@ -38,6 +38,9 @@ quartiles of env / bare over the rounds, those of second bare / bare (the method
 of n bare plants in turn / bare and of env / n bare plants, and the env's
 physics share (LeepsEnv.timing: its worlds' steps and contact solves), which splits the ratio
 into what the env's physics per robot and the rest of its step cost against one bare plant step.
+"interleaved on 2 processes": the same for the 2-process goal: two fresh worker processes with
+n/2 envs each start each chunk together (the slower one's time counts), and this process times
+the bare plant alone between their chunks, the order flipped every round.
 RSS per env (goal <= 20 MB): process RSS before/after building and resetting N envs, in a fresh
 process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
@@ -338,6 +341,50 @@ def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warm
             "env_rate": float(np.median(rates["env"]))}
 
 
+def _paired_chunk_child(config: EnvConfig, env_ids, chunk: int, rounds: int, warmup: int,
+                        amplitude: float, go, out) -> None:
+    env = LeepsEnv(config, env_ids=env_ids)
+    env.reset()
+    step = env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
+    timed(step, warmup)
+    for _ in range(rounds):
+        go.wait()
+        out.put(timed(step, chunk))
+
+
+def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int,
+                            warmup: int, amplitude: float) -> np.ndarray:
+    """Quartiles over rounds of (env-steps/s of config.num_envs envs split over 2 processes,
+    both starting a chunk together, the slower one's time counting) / (the bare plant's
+    steps/s in this process, timed alone while both children wait), in alternating order."""
+    half = config.num_envs // 2
+    cfg = dataclasses.replace(config, num_envs=half)
+    go, out = ctx.Barrier(3), ctx.Queue()
+    children = [ctx.Process(target=_paired_chunk_child, args=(
+        cfg, np.arange(k * half, (k + 1) * half), chunk, rounds, warmup, amplitude, go, out))
+        for k in range(2)]
+    for c in children:
+        c.start()
+    bare = BarePlant(config, kind, amplitude=amplitude)
+    timed(bare.step, warmup)
+
+    def envs() -> float:
+        go.wait()
+        return 2 * half * chunk / max(out.get(), out.get())
+    ratios = []
+    for r in range(rounds):
+        if r % 2 == 0:
+            e = envs()
+            b = chunk / timed(bare.step, chunk)
+        else:
+            b = chunk / timed(bare.step, chunk)
+            e = envs()
+        ratios.append(e / b)
+    for c in children:
+        c.join()
+    return np.percentile(ratios, [25, 50, 75])
+
+
 def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
     """(RSS before [MB], MB per env) of building and resetting config.num_envs envs."""
     parent, child = ctx.Pipe()
@@ -429,6 +476,9 @@ def main():
                                                 args.repeats, amp)
     inter = {n: interleaved(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.chunk,
                             args.rounds, warmup, amp) for n in args.envs} if args.rounds else {}
+    inter2 = {n: interleaved_two_process(ctx, dataclasses.replace(base, num_envs=n), args.kind,
+                                         args.chunk, args.rounds, warmup, amp)
+              for n in args.envs} if args.rounds else {}
     alone = {n: alone_rates(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.steps,
                             warmup, args.repeats, amp) for n in args.envs}
     bare_rate = med[("bare", 1, 1)]
@@ -472,6 +522,10 @@ def main():
               f"{(1 - share) / e[1]:.2f}x. {n} bare plants in turn / the bare plant "
               f"{m['bareN'][1]:.2f} (IQR {m['bareN'][0]:.2f}-{m['bareN'][2]:.2f}); the env / "
               f"them {m['envN'][1]:.2f} (IQR {m['envN'][0]:.2f}-{m['envN'][2]:.2f})")
+    for n, q in inter2.items():
+        print(f"interleaved on 2 processes ({args.rounds} rounds of {args.chunk} steps; the bare "
+              f"plant timed in turn while both wait): {n} envs / one bare plant median {q[1]:.2f} "
+              f"(IQR {q[0]:.2f}-{q[2]:.2f})  (goal >= 1.8)")
     for n in args.envs:
         r, r2 = med[("bareN", n, 1)], med[("bareN", n, 2)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "
