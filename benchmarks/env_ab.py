@@ -11,8 +11,9 @@ version builds the same envs from the same config, and the two step in alternati
 actions are the same for both: uniform random or zero (`--actions`, on `--kind` terrain), or
 the teacher's Gaussian on each env's own observations with the same noise seed (`--policy`: the
 checkpoint's env config and curriculum, worker 0's kinds and levels). Prints the time per
-env-step of each, old / new, and whether the two kept bitwise the same states (a change that
-should not alter the physics must print True).
+env-step of each, old / new, and whether the two kept bitwise the same states and gave bitwise
+the same observations and rewards at the end of every chunk (a change that should not alter
+them must print True twice).
 """
 from __future__ import annotations
 
@@ -103,7 +104,8 @@ def run(args, tmp: Path) -> None:
     rng = np.random.default_rng(0)
     amp = 1.0 if args.actions == "random" else 0.0
     spent = {k: 0.0 for k in envs}
-    same = True
+    rewards = {k: None for k in envs}
+    same = same_out = True
     for r in range(args.rounds):
         actions = rng.uniform(-amp, amp, (args.chunk, n, 12))
         for k in (("old", "new") if r % 2 else ("new", "old")):
@@ -112,15 +114,20 @@ def run(args, tmp: Path) -> None:
                 a = (ckpt.teacher.act_on_env(obs[k], noise[k]).numpy() if ckpt is not None
                      else actions[i])
                 t0 = time.perf_counter()
-                obs[k], *_ = env.step(a)
+                obs[k], rewards[k], *_ = env.step(a)
                 if r >= 2:
                     spent[k] += time.perf_counter() - t0
         same &= bool(np.array_equal(envs["old"].q_full, envs["new"].q_full))
+        # Each chunk's last step: every observation group and the rewards.
+        same_out &= obs["old"].keys() == obs["new"].keys() and all(
+            np.array_equal(obs["old"][g], obs["new"][g]) for g in obs["new"]) and bool(
+            np.array_equal(rewards["old"], rewards["new"]))
     steps = (args.rounds - 2) * args.chunk * n
     old_us, new_us = (1e6 * spent[k] / steps for k in ("old", "new"))
     print(f"{n} envs, {what}; {args.rounds - 2} rounds of {args.chunk} steps after 2 warm-up")
     print(f"old ({short}) {old_us:.0f} us per env-step, new (working tree) {new_us:.0f}; "
-          f"old / new {old_us / new_us:.3f}; states bitwise the same: {same}")
+          f"old / new {old_us / new_us:.3f}; states bitwise the same: {same}; observations "
+          f"and rewards (each chunk's last step) bitwise the same: {same_out}")
 
 
 if __name__ == "__main__":
