@@ -117,11 +117,12 @@ def run(args, tmp: Path) -> None:
                 obs[k], rewards[k], *_ = env.step(a)
                 if r >= 2:
                     spent[k] += time.perf_counter() - t0
-        same &= bool(np.array_equal(envs["old"].q_full, envs["new"].q_full))
+        # NaN equal to NaN: a broken env's state (reset at its next step) is no difference.
+        same &= bool(np.array_equal(envs["old"].q_full, envs["new"].q_full, equal_nan=True))
         # Each chunk's last step: every observation group and the rewards.
         same_out &= obs["old"].keys() == obs["new"].keys() and all(
-            np.array_equal(obs["old"][g], obs["new"][g]) for g in obs["new"]) and bool(
-            np.array_equal(rewards["old"], rewards["new"]))
+            np.array_equal(obs["old"][g], obs["new"][g], equal_nan=True) for g in obs["new"]
+        ) and bool(np.array_equal(rewards["old"], rewards["new"], equal_nan=True))
     steps = (args.rounds - 2) * args.chunk * n
     old_us, new_us = (1e6 * spent[k] / steps for k in ("old", "new"))
     print(f"{n} envs, {what}; {args.rounds - 2} rounds of {args.chunk} steps after 2 warm-up")

@@ -11,13 +11,15 @@ chunks rows, the bare plant timed right after): the bare plant's own rate drifts
 "env" = LeepsEnv with N envs in one process (every observation group and reward term computed,
 random actions U(-1, 1), auto-resets); "lockstep" = ProcessVecEnv with the N envs split over 2
 worker processes, one round trip per step; "chunks" = 2 processes with N/2 envs each that step
-on their own, as training's rollout workers do (measured after the interleaved runs). `--actions zero` makes every robot stand, in the env and in the bare plants alike, so
-that both simulate the same states (random actions topple the robots; the env resets them, the
-bare plant leaves them lying).
+on their own, as training's rollout workers do (measured after the interleaved runs).
+`--actions zero` makes every robot stand, in the env and in the bare plants alike, so that both
+simulate the same states (random actions topple the robots; the env resets them, the bare plant
+leaves them lying).
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry), the same physics time step and plant settings as the
-env's worlds (scene.plant_config, no sampled output ports), stepped by Simulator.AdvanceTo as a
-Drake user steps it (the env's worlds apply the plant's discrete update by hand instead,
+env's worlds (scene.plant_config, no sampled output ports; since 2026-12-19 23:20 also
+scene.point_contact_scene_graph_config), stepped by Simulator.AdvanceTo as a Drake user steps
+it (the env's worlds apply the plant's discrete update by hand instead,
 env_instance.EnvWorld._advance; the bare plant stepped that way is printed beside it and is not
 the goals' reference); its desired-state port
 is fixed once and rewritten each control step with a fresh GetMutableData().set_value of the
@@ -31,16 +33,16 @@ that step together (as the chunks rows do) against the same n in one process.
 "each alone": the env and the bare plant again, each in a fresh process holding nothing else (a
 training worker holds only its envs; in the table above they share one process with the n bare
 plants and the others, stepped in turn), run one after another, bare first and last.
-"interleaved": the goal's per-core ratio taken chunk by chunk: a fresh process holds the env, the
-bare plant, a second bare plant (another seed) and n bare plants, and steps them in turn in
-chunks of --chunk policy steps, the order flipped every round, for --rounds rounds; printed: the
-quartiles of env / bare over the rounds, those of second bare / bare (the method's own spread),
-of n bare plants in turn / bare and of env / n bare plants, and the env's
-physics share (LeepsEnv.timing: its worlds' steps and contact solves), which splits the ratio
-into what the env's physics per robot and the rest of its step cost against one bare plant step.
+"interleaved" (measured first): the goal's per-core ratio taken chunk by chunk: a fresh process
+holds the env, the bare plant, a second bare plant (another seed) and n bare plants, and steps
+them in turn in chunks of --chunk policy steps (bare, env, second, n bare; reversed every round)
+for --rounds rounds; printed: the quartiles over rounds of env / bare, second bare / bare (the
+method's own spread), n bare plants in turn / bare and env / n bare plants, and the env's
+physics (LeepsEnv.timing: its worlds' steps, contact solves and contact-force and state reads)
+and the rest of its step, each per env-step over the same round's bare plant step.
 "interleaved on 2 processes": the same for the 2-process goal: two fresh worker processes with
-n/2 envs each start each chunk together (the slower one's time counts), and this process times
-the bare plant alone between their chunks, the order flipped every round.
+n/2 envs each (an odd n drops one) start each chunk together (the slower one's time counts),
+and this process, holding nothing else yet, times the bare plant between their chunks.
 RSS per env (goal <= 20 MB): process RSS before/after building and resetting N envs, in a fresh
 process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
@@ -49,6 +51,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import multiprocessing as mp
+import queue
 import re
 import time
 
@@ -61,7 +64,7 @@ from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
 from leeps_drake.malloc import MALLOCS, reexec_with
 from leeps_drake.malloc import describe as describe_malloc
 from leeps_drake.robot import add_a1, standing_positions
-from leeps_drake.scene import plant_config
+from leeps_drake.scene import plant_config, point_contact_scene_graph_config
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.drake_geometry import add_tile_geometry
 from leeps_drake.terrain.generators import make_tile
@@ -89,7 +92,9 @@ class BarePlant:
         self.num_boxes = tile.num_boxes
         builder = DiagramBuilder()
         # The env's worlds' plant settings: no sampled output ports (it reads none).
-        plant, _ = AddMultibodyPlant(plant_config(sc.physics, sampled_outputs=False), builder)
+        plant, scene_graph = AddMultibodyPlant(plant_config(sc.physics, sampled_outputs=False),
+                                               builder)
+        scene_graph.set_config(point_contact_scene_graph_config())  # as the worlds' too
         h = add_a1(plant, kp=sc.pd.kp, kd=sc.pd.kd)
         add_tile_geometry(plant, tile, friction=sc.physics.friction)
         plant.Finalize()
@@ -292,20 +297,33 @@ def alone_rates(ctx, config: EnvConfig, kind: str, steps: int, warmup: int, repe
     return bare, env
 
 
+TIMEOUT = 1800.0  # [s] for a child's result: a child that died would leave the parent waiting
+
+
+def _get(out, what: str):
+    try:
+        return out.get(timeout=TIMEOUT)
+    except queue.Empty:
+        raise SystemExit(f"env_speed.py: error: no result from the {what} child in "
+                         f"{TIMEOUT:.0f} s (did it fail?)") from None
+
+
 def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, warmup: int,
                        amplitude: float, out) -> None:
     env = LeepsEnv(config)
     env.reset()
     n = config.num_envs
     plants = [BarePlant(config, kind, seed=k, amplitude=amplitude) for k in range(n)]
+    # The env next to the bare plant in either order; the second bare plant two chunks away
+    # from it, so that its spread is no smaller than the env's would be from timing alone.
     steps = {"bare": (BarePlant(config, kind, amplitude=amplitude).step, 1),
+             "env": (env_stepper(env, n, amplitude=amplitude), n),
              "twin": (BarePlant(config, kind, seed=1, amplitude=amplitude).step, 1),
-             "bareN": (lambda: [p.step() for p in plants], n),
-             "env": (env_stepper(env, n, amplitude=amplitude), n)}
+             "bareN": (lambda: [p.step() for p in plants], n)}
     for step, _ in steps.values():
         timed(step, warmup)
     rates = {k: [] for k in steps}
-    physics = wall = 0.0
+    physics = []  # [s] per env-step, per round
     for r in range(rounds):
         for k in (list(steps) if r % 2 == 0 else list(steps)[::-1]):
             step, count = steps[k]
@@ -313,32 +331,34 @@ def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, wa
             dt = timed(step, chunk)
             rates[k].append(count * chunk / dt)
             if k == "env":
-                physics += env.timing["physics"] - p0
-                wall += dt
-    out.put(({k: np.array(v) for k, v in rates.items()}, physics / wall))
+                physics.append((env.timing["physics"] - p0) / (chunk * n))
+    out.put(({k: np.array(v) for k, v in rates.items()}, np.array(physics)))
 
 
 def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warmup: int,
                 amplitude: float) -> dict:
     """The env and the bare plant in one fresh process that holds only them, a second bare
     plant (another seed) and n bare plants stepped in turn, stepped in alternating chunks of
-    `chunk` policy steps (the order flipped every round): on a machine whose speed moves by tens
-    of percent within seconds, only a ratio taken chunk by chunk compares them under the same
-    conditions. Returns the quartiles of env / bare, second bare / bare (the method's own
-    spread), n bare / bare (what stepping n robots' worth of Drake data in turn costs against
-    one plant kept in cache) and env / n bare, and the env's physics share (its worlds' steps
-    and contact solves over its wall time)."""
+    `chunk` policy steps (the order flipped every round, the env next to the bare plant): this
+    machine's speed moves by tens of percent within seconds, and a ratio taken chunk by chunk
+    compares what ran seconds apart. Returns the quartiles over rounds of env / bare, second
+    bare / bare (the method's own spread), n bare / bare (n robots' worth of Drake stepped in
+    turn against one plant) and env / n bare, and of the env's physics (LeepsEnv.timing: its
+    worlds' steps, contact solves and contact-force and state reads) and the rest of its step,
+    each per env-step over the bare plant's step time of the same round."""
     out = ctx.Queue()
     p = ctx.Process(target=_interleaved_child, args=(config, kind, chunk, rounds, warmup,
                                                      amplitude, out))
     p.start()
-    rates, share = out.get()
+    rates, physics = _get(out, "interleaved")
     p.join()
     q = lambda x: np.percentile(x, [25, 50, 75])  # noqa: E731
+    bare_s = 1.0 / rates["bare"]  # [s] per bare plant step, per round
+    env_s = 1.0 / rates["env"]  # [s] per env-step
     return {"env": q(rates["env"] / rates["bare"]), "twin": q(rates["twin"] / rates["bare"]),
             "bareN": q(rates["bareN"] / rates["bare"]), "envN": q(rates["env"] / rates["bareN"]),
-            "share": share, "bare": float(np.median(rates["bare"])),
-            "env_rate": float(np.median(rates["env"]))}
+            "physics": q(physics / bare_s), "rest": q((env_s - physics) / bare_s),
+            "bare": float(np.median(rates["bare"])), "env_rate": float(np.median(rates["env"]))}
 
 
 def _paired_chunk_child(config: EnvConfig, env_ids, chunk: int, rounds: int, warmup: int,
@@ -353,13 +373,14 @@ def _paired_chunk_child(config: EnvConfig, env_ids, chunk: int, rounds: int, war
 
 
 def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int,
-                            warmup: int, amplitude: float) -> np.ndarray:
+                            warmup: int, amplitude: float) -> tuple[np.ndarray, float]:
     """Quartiles over rounds of (env-steps/s of config.num_envs envs split over 2 processes,
     both starting a chunk together, the slower one's time counting) / (the bare plant's
-    steps/s in this process, timed alone while both children wait), in alternating order."""
+    steps/s in this process, timed alone while both children wait), in alternating order;
+    and the bare plant's median rate. Call it before this process builds anything else."""
     half = config.num_envs // 2
     cfg = dataclasses.replace(config, num_envs=half)
-    go, out = ctx.Barrier(3), ctx.Queue()
+    go, out = ctx.Barrier(3, timeout=TIMEOUT), ctx.Queue()
     children = [ctx.Process(target=_paired_chunk_child, args=(
         cfg, np.arange(k * half, (k + 1) * half), chunk, rounds, warmup, amplitude, go, out))
         for k in range(2)]
@@ -370,8 +391,8 @@ def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, round
 
     def envs() -> float:
         go.wait()
-        return 2 * half * chunk / max(out.get(), out.get())
-    ratios = []
+        return 2 * half * chunk / max(_get(out, "2-process"), _get(out, "2-process"))
+    ratios, bare_rates = [], []
     for r in range(rounds):
         if r % 2 == 0:
             e = envs()
@@ -380,9 +401,10 @@ def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, round
             b = chunk / timed(bare.step, chunk)
             e = envs()
         ratios.append(e / b)
+        bare_rates.append(b)
     for c in children:
         c.join()
-    return np.percentile(ratios, [25, 50, 75])
+    return np.percentile(ratios, [25, 50, 75]), float(np.median(bare_rates))
 
 
 def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
@@ -434,6 +456,13 @@ def main():
           f"median of {args.repeats}; {args.actions} actions; up to {base.robots_per_world} "
           f"envs per Drake world; malloc: {describe_malloc(args.malloc)}")
 
+    # First, while this process holds nothing: the interleaved lines (their bare plant for the
+    # 2-process line is timed here).
+    inter = {n: interleaved(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.chunk,
+                            args.rounds, warmup, amp) for n in args.envs} if args.rounds else {}
+    inter2 = {n: interleaved_two_process(ctx, dataclasses.replace(base, num_envs=n), args.kind,
+                                         args.chunk, args.rounds, warmup, amp)
+              for n in args.envs} if args.rounds else {}
     bare = BarePlant(base, args.kind, amplitude=amp)
     uncut = BarePlant(base, args.kind, amplitude=amp, uncut=True)
     hand = BarePlant(base, args.kind, amplitude=amp, by_hand=True)
@@ -474,11 +503,6 @@ def main():
         paired[("chunks", n, 2)] = med[("chunks", n, 2)] / after
         med[("bareN", n, 2)] = bare_two_process(ctx, base, args.kind, n, args.steps, warmup,
                                                 args.repeats, amp)
-    inter = {n: interleaved(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.chunk,
-                            args.rounds, warmup, amp) for n in args.envs} if args.rounds else {}
-    inter2 = {n: interleaved_two_process(ctx, dataclasses.replace(base, num_envs=n), args.kind,
-                                         args.chunk, args.rounds, warmup, amp)
-              for n in args.envs} if args.rounds else {}
     alone = {n: alone_rates(ctx, dataclasses.replace(base, num_envs=n), args.kind, args.steps,
                             warmup, args.repeats, amp) for n in args.envs}
     bare_rate = med[("bare", 1, 1)]
@@ -512,20 +536,20 @@ def main():
               f"before and after it {', '.join(f'{x:.2f}' for x in pairs)}, median "
               f"{np.median(pairs):.2f}  (goal >= 0.85 per core)")
     for n, m in inter.items():
-        e, t, share = m["env"], m["twin"], m["share"]
+        e, t, ph, rest = m["env"], m["twin"], m["physics"], m["rest"]
         print(f"interleaved, in a fresh process ({args.rounds} rounds of {args.chunk} steps): {n} "
-              f"envs / bare plant median {e[1]:.2f} (IQR {e[0]:.2f}-{e[2]:.2f}; {m['env_rate']:.0f} "
-              f"against {m['bare']:.0f} steps/s)  (goal >= 0.85 per core); a second bare plant / "
-              f"the bare plant {t[1]:.2f} (IQR {t[0]:.2f}-{t[2]:.2f}), the method's own spread. "
-              f"Physics is {share:.2f} of the env's time: per robot it costs "
-              f"{share / e[1]:.2f}x the bare plant's whole step, the rest of the env "
-              f"{(1 - share) / e[1]:.2f}x. {n} bare plants in turn / the bare plant "
+              f"envs / bare plant median {e[1]:.2f} (IQR {e[0]:.2f}-{e[2]:.2f}; "
+              f"{m['env_rate']:.0f} against {m['bare']:.0f} steps/s)  (goal >= 0.85 per core); a "
+              f"second bare plant / the bare plant {t[1]:.2f} (IQR {t[0]:.2f}-{t[2]:.2f}), the "
+              f"method's own spread. Per env-step over the bare plant's step: the env's physics "
+              f"{ph[1]:.2f} (IQR {ph[0]:.2f}-{ph[2]:.2f}), the rest of its step {rest[1]:.2f} "
+              f"(IQR {rest[0]:.2f}-{rest[2]:.2f}). {n} bare plants in turn / the bare plant "
               f"{m['bareN'][1]:.2f} (IQR {m['bareN'][0]:.2f}-{m['bareN'][2]:.2f}); the env / "
               f"them {m['envN'][1]:.2f} (IQR {m['envN'][0]:.2f}-{m['envN'][2]:.2f})")
-    for n, q in inter2.items():
+    for n, (q, b) in inter2.items():
         print(f"interleaved on 2 processes ({args.rounds} rounds of {args.chunk} steps; the bare "
-              f"plant timed in turn while both wait): {n} envs / one bare plant median {q[1]:.2f} "
-              f"(IQR {q[0]:.2f}-{q[2]:.2f})  (goal >= 1.8)")
+              f"plant, {b:.0f} steps/s, timed in turn while both wait): {n} envs / one bare plant "
+              f"median {q[1]:.2f} (IQR {q[0]:.2f}-{q[2]:.2f})  (goal >= 1.8)")
     for n in args.envs:
         r, r2 = med[("bareN", n, 1)], med[("bareN", n, 2)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "

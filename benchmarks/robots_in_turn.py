@@ -3,14 +3,16 @@
     python benchmarks/robots_in_turn.py [--actions random|zero] [--rounds 24] [--chunk 20]
 
 env_speed.py's per-core goal compares a batch of envs with one bare plant: one A1 on its tile,
-whose data stays in cache from one step to the next. Here the env's own worlds (EnvWorld, the
-robots placed, randomized and reset by LeepsEnv, then stepped directly with no observation,
-reward or contact work) and bare plants are stepped in chunks of --chunk policy steps in turn,
-the order flipped every round, all in this process; each is printed per robot step and as a
-ratio to the bare plant taken round by round. Variants: the bare plant on Boxes (the goal's
-reference) and on Convex hulls (what the worlds' pools hold); 1, 4 and 16 one-robot worlds; two
-8-robot worlds (16 envs, the default), with and without domain randomization and reset noise,
-and with every robot given the same actions; 16 bare plants in turn.
+stepped on its own. Here the env's own worlds (EnvWorld, the robots placed, randomized and reset
+by LeepsEnv, settled for 30 steps, then stepped directly: no observation, reward or contact
+work, no contact-force or state reads, and no resets, so a robot that falls stays down) and bare
+plants are stepped in chunks of --chunk policy steps, all in this process, with the bare plant
+on Boxes (the goal's reference) timed before and after every other chunk (bare, v1, bare, v2,
+..., bare; the variants' order reversed every round). Printed per robot step, and as the ratio
+to the mean of the two reference chunks around it. Variants: the bare plant on Convex hulls
+(what the worlds' pools hold); 1, 4 and 16 one-robot worlds; two 8-robot worlds (16 envs, the
+default), with and without domain randomization and reset noise, and with every robot given the
+same actions; 16 bare plants in turn.
 """
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ from leeps_drake.env_config import RandomizationConfig  # noqa: E402
 from leeps_drake.env_instance import box_hull  # noqa: E402
 from leeps_drake.terrain import drake_geometry  # noqa: E402
 
+REFERENCE = "bare plant (Boxes)"
 NO_RANDOMIZATION = RandomizationConfig(added_mass=[0.0, 0.0], motor_strength=[1.0, 1.0],
                                        friction=[1.0, 1.0], latency_steps=[0, 0], xy_noise=0.0,
                                        yaw_noise=0.0, joint_noise=0.0)
@@ -102,26 +105,37 @@ def main(argv=None):
     variants["2 eight-robot worlds, no DR, same actions"] = world_stepper(
         dataclasses.replace(sixteen, randomization=NO_RANDOMIZATION), amp, rng,
         same_actions=True)
+    ref_step = variants.pop(REFERENCE)[0]
     names = list(variants)
-    for step, _ in variants.values():
+    for step, _ in [(ref_step, 1)] + list(variants.values()):
         for _ in range(args.chunk):
             step()
-    per_robot = {k: [] for k in names}
+
+    def chunk_time(step, robots) -> float:
+        t0 = time.perf_counter()
+        for _ in range(args.chunk):
+            step()
+        return (time.perf_counter() - t0) / (args.chunk * robots)
+    ref, per_robot, ratio = [], {k: [] for k in names}, {k: [] for k in names}
     for r in range(args.rounds):
+        # The reference before and after every variant: bare, v1, bare, v2, ..., bare.
+        before = chunk_time(ref_step, 1)
+        ref.append(before)
         for k in (names if r % 2 == 0 else names[::-1]):
-            step, robots = variants[k]
-            t0 = time.perf_counter()
-            for _ in range(args.chunk):
-                step()
-            per_robot[k].append((time.perf_counter() - t0) / (args.chunk * robots))
-    ref = np.array(per_robot[names[0]])
+            t = chunk_time(*variants[k])
+            after = chunk_time(ref_step, 1)
+            per_robot[k].append(t)
+            ratio[k].append(t / (0.5 * (before + after)))
+            ref.append(after)
+            before = after
     print(f"flat, {args.actions} actions, {args.rounds} rounds of {args.chunk} policy steps; "
-          f"per robot step, median; ratio to the bare plant (Boxes) round by round: median "
-          f"(IQR)")
+          f"per robot step, median; ratio to the bare plant (Boxes) timed just before and after "
+          f"it: median (IQR)")
+    print(f"  {REFERENCE:42s} {np.median(ref) * 1e6:7.0f} us")
     for k in names:
-        v = np.array(per_robot[k])
-        q = np.percentile(v / ref, [25, 50, 75])
-        print(f"  {k:42s} {np.median(v) * 1e6:7.0f} us  {q[1]:.2f} ({q[0]:.2f}-{q[2]:.2f})")
+        q = np.percentile(ratio[k], [25, 50, 75])
+        print(f"  {k:42s} {np.median(per_robot[k]) * 1e6:7.0f} us  {q[1]:.2f} "
+              f"({q[0]:.2f}-{q[2]:.2f})")
 
 
 if __name__ == "__main__":

@@ -27,9 +27,8 @@ that last step's contacts, and `finish_step`; `step` does both for callers that 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import (AddContactMaterial, Box, Convex, DefaultProximityProperties,
-                              GeometryInstance, PerceptionProperties, ProximityProperties, Rgba,
-                              RoleAssign, SceneGraphConfig)
+from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance,
+                              PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
@@ -38,7 +37,7 @@ from pydrake.systems.primitives import Demultiplexer
 from leeps_drake.config import SceneConfig
 from leeps_drake.robot import (BASE_BODY, CALF_NAMES, DEFAULT_Q, THIGH_NAMES, add_a1,
                                set_motor_strength)
-from leeps_drake.scene import add_plant
+from leeps_drake.scene import add_plant, point_contact_scene_graph_config
 from leeps_drake.systems.pd_controller import PdController
 from leeps_drake.terrain.heightmap import FLOOR_SIZE, FLOOR_Z
 from leeps_drake.terrain.tile import Tile
@@ -111,12 +110,7 @@ class EnvWorld:
         self.num_robots = K = len(pool_sizes)
         builder = DiagramBuilder()
         plant, sg = add_plant(builder, config, sampled_outputs=False)
-        # Drake's default proximity properties give every geometry a hydroelastic modulus and
-        # resolution hint. With compliance 'undefined' no contact uses them (point contact), but
-        # each ChangeShape then also files the new shape for deformable contact. Without them
-        # set_tile takes 14-17% less time; the states are bitwise the same.
-        sg.set_config(SceneGraphConfig(default_proximity_properties=DefaultProximityProperties(
-            hydroelastic_modulus=None, resolution_hint=None)))
+        sg.set_config(point_contact_scene_graph_config())  # cheaper ChangeShape (set_tile)
         self.plant, self.scene_graph = plant, sg
         self.handles = [add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name=f"a1_{k}")
                         for k in range(K)]

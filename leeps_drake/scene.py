@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import DefaultProximityProperties, SceneGraphConfig
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
@@ -68,6 +69,16 @@ def plant_config(physics: PhysicsConfig, sampled_outputs: bool = True) -> Multib
                                     physics.discrete_contact_approximation),
                                 sap_near_rigid_threshold=physics.sap_near_rigid_threshold,
                                 contact_model=physics.contact_model)
+
+
+def point_contact_scene_graph_config() -> SceneGraphConfig:
+    """Drake's default SceneGraphConfig without the hydroelastic modulus and resolution hint that
+    its default proximity properties give every geometry. With compliance 'undefined' no contact
+    uses them (point contact), but a geometry that has them is also filed for deformable contact,
+    on every SceneGraph.ChangeShape too (the training worlds reshape their terrain pools at each
+    new tile, env_instance.EnvWorld: set_tile 1.16-1.20x faster without them, the same states)."""
+    return SceneGraphConfig(default_proximity_properties=DefaultProximityProperties(
+        hydroelastic_modulus=None, resolution_hint=None))
 
 
 def add_plant(builder, config: SceneConfig, sampled_outputs: bool = True):
