@@ -17,7 +17,7 @@ simulate the same states (random actions topple the robots; the env resets them,
 leaves them lying).
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry), the same physics time step and plant settings as the
-env's worlds (scene.plant_config, no sampled output ports; since 2026-12-19 23:20 also
+env's worlds (scene.plant_config, no sampled output ports; since a9a3b16 also
 scene.point_contact_scene_graph_config), stepped by Simulator.AdvanceTo as a Drake user steps
 it (the env's worlds apply the plant's discrete update by hand instead,
 env_instance.EnvWorld._advance; the bare plant stepped that way is printed beside it and is not
@@ -210,12 +210,17 @@ def _run_together(step, steps: int, warmup: int, repeats: int, barrier, out) -> 
     out.put(walls)
 
 
-def _chunk_child(config: EnvConfig, env_ids, steps: int, warmup: int, repeats: int,
-                 amplitude: float, barrier, out) -> None:
+def _worker_stepper(config: EnvConfig, env_ids, amplitude: float):
+    """A 2-process child's envs, reset, and their stepper (seeded by the first env id)."""
     env = LeepsEnv(config, env_ids=env_ids)
     env.reset()
-    step = env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
-    _run_together(step, steps, warmup, repeats, barrier, out)
+    return env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
+
+
+def _chunk_child(config: EnvConfig, env_ids, steps: int, warmup: int, repeats: int,
+                 amplitude: float, barrier, out) -> None:
+    _run_together(_worker_stepper(config, env_ids, amplitude), steps, warmup, repeats, barrier,
+                  out)
 
 
 def _bare_chunk_child(config: EnvConfig, kind: str, seeds, steps: int, warmup: int,
@@ -363,9 +368,7 @@ def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warm
 
 def _paired_chunk_child(config: EnvConfig, env_ids, chunk: int, rounds: int, warmup: int,
                         amplitude: float, go, out) -> None:
-    env = LeepsEnv(config, env_ids=env_ids)
-    env.reset()
-    step = env_stepper(env, config.num_envs, seed=int(env_ids[0]) + 1, amplitude=amplitude)
+    step = _worker_stepper(config, env_ids, amplitude)
     timed(step, warmup)
     for _ in range(rounds):
         go.wait()

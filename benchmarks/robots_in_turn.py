@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +30,7 @@ for path in (REPO, REPO / "benchmarks"):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
-from env_speed import BarePlant  # noqa: E402
+from env_speed import BarePlant, timed  # noqa: E402
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv  # noqa: E402
 from leeps_drake.env_config import RandomizationConfig  # noqa: E402
 from leeps_drake.env_instance import box_hull  # noqa: E402
@@ -90,8 +89,8 @@ def main(argv=None):
     base = EnvConfig(curriculum=CurriculumConfig(kinds=["flat"]))
     rng = np.random.default_rng(0)
     plants = [BarePlant(base, "flat", seed=k, amplitude=amp) for k in range(16)]
+    ref_step = BarePlant(base, "flat", amplitude=amp).step
     variants = {
-        "bare plant (Boxes)": (BarePlant(base, "flat", amplitude=amp).step, 1),
         "bare plant (Convex hulls)": (hull_bare_plant(base, amp).step, 1),
         "16 bare plants in turn": (lambda: [p.step() for p in plants], 16),
     }
@@ -105,17 +104,12 @@ def main(argv=None):
     variants["2 eight-robot worlds, no DR, same actions"] = world_stepper(
         dataclasses.replace(sixteen, randomization=NO_RANDOMIZATION), amp, rng,
         same_actions=True)
-    ref_step = variants.pop(REFERENCE)[0]
     names = list(variants)
     for step, _ in [(ref_step, 1)] + list(variants.values()):
-        for _ in range(args.chunk):
-            step()
+        timed(step, args.chunk)
 
     def chunk_time(step, robots) -> float:
-        t0 = time.perf_counter()
-        for _ in range(args.chunk):
-            step()
-        return (time.perf_counter() - t0) / (args.chunk * robots)
+        return timed(step, args.chunk) / (args.chunk * robots)
     ref, per_robot, ratio = [], {k: [] for k in names}, {k: [] for k in names}
     for r in range(args.rounds):
         # The reference before and after every variant: bare, v1, bare, v2, ..., bare.

@@ -143,8 +143,8 @@ class LeepsEnv:
         self.solver_failures = 0  # env-steps cut by a solver failure (every env of its world)
         self.world_failures = 0  # solver failures (one per failed world step)
         self.broken_episodes = 0  # cut by a solver failure or a non-finite state
-        # Wall seconds spent: physics (the worlds' steps and their contact solves, read through
-        # the generalized contact forces), contacts (foot forces from them, ContactResults
+        # Wall seconds spent: physics (the worlds' steps, their contact solves read through the
+        # generalized contact forces, and the state reads), contacts (foot forces from them, ContactResults
         # reads), obs_rew (rewards, terminations, observations), reset (finished episodes).
         self.timing = {"physics": 0.0, "contacts": 0.0, "obs_rew": 0.0, "reset": 0.0}
         self._qi = np.arange(7, NQ)  # joints in the robot layout (env_instance.EnvWorld)
