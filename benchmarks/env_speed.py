@@ -13,8 +13,8 @@ random actions U(-1, 1), auto-resets); "lockstep" = ProcessVecEnv with the N env
 worker processes, one round trip per step; "chunks" = 2 processes with N/2 envs each that step
 on their own, as training's rollout workers do (measured after the interleaved runs).
 `--actions zero` makes every robot stand, in the env and in the bare plants alike, so that both
-simulate the same states (random actions topple the robots; the env resets them, the bare plant
-leaves them lying).
+simulate the same states (under random actions the env puts every robot back at its start at
+least every 8 s; the bare plant is never reset: see "reset as the env resets").
 "bare" = one MultibodyPlant with the A1 (built-in PD, same gains), the same tile
 (terrain.drake_geometry.add_tile_geometry), the same physics time step and plant settings as the
 env's worlds (scene.plant_config, no sampled output ports; since a9a3b16 also
@@ -40,15 +40,29 @@ for --rounds rounds; printed: the quartiles over rounds of env / bare, second ba
 method's own spread), n bare plants in turn / bare and env / n bare plants, and the env's
 physics (LeepsEnv.timing: its worlds' steps, contact solves and contact-force and state reads)
 and the rest of its step, each per env-step over the same round's bare plant step.
+"reset as the env resets": under random actions the bare plant, never reset, jitters off its
+tile within seconds (flat: it had left the 8 x 2.4 m tile and lay on the pit floor 1 m below
+after 600 control steps in a one-off run) and stays there, which is cheaper to simulate than
+the env's robots, put back on their start whenever an episode ends (on flat every episode in
+the 2026-12-20 runs lasted the full 8 s). This bare plant (BarePlant(resets=True), another
+seed, in the same rounds) is put back at its standing start at rest after a control period that
+ends an episode by the env's rule: roll or pitch past TerminationConfig's limits, the base below
+min_base_height over the ground, the trunk box's lowest corner within 5 mm of the ground (a
+geometric stand-in for trunk contact, which needs contact results), or the 8 s time-out. Its
+mean episode length is printed beside the env's. It is the like-for-like reference of the
+per-core goal under random actions; with --actions zero every robot stands still and it is the
+bare plant with a time-out.
 "interleaved on 2 processes": the same for the 2-process goal: two fresh worker processes with
 n/2 envs each (an odd n drops one) start each chunk together (the slower one's time counts),
-and this process, holding nothing else yet, times the bare plant between their chunks.
+and this process, holding nothing else yet, times the bare plant and the bare plant reset as
+the env resets between their chunks.
 RSS per env (goal <= 20 MB): process RSS before/after building and resetting N envs, in a fresh
 process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import dataclasses
 import multiprocessing as mp
 import queue
@@ -63,7 +77,7 @@ from pydrake.systems.framework import DiagramBuilder
 from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv, pool_size_for
 from leeps_drake.malloc import MALLOCS, reexec_with
 from leeps_drake.malloc import describe as describe_malloc
-from leeps_drake.robot import add_a1, standing_positions
+from leeps_drake.robot import TRUNK_SIZE, add_a1, standing_positions
 from leeps_drake.scene import plant_config, point_contact_scene_graph_config
 from leeps_drake.systems.pd_controller import joint_targets
 from leeps_drake.terrain.drake_geometry import add_tile_geometry
@@ -82,7 +96,7 @@ class BarePlant:
     time with fresh random joint targets."""
 
     def __init__(self, config: EnvConfig, kind: str, seed: int = 0, amplitude: float = 1.0,
-                 uncut: bool = False, by_hand: bool = False):
+                 uncut: bool = False, by_hand: bool = False, resets: bool = False):
         sc = config.scene
         tile = make_tile(kind, 0.0, np.random.default_rng(seed))
         if uncut:  # the tile's overlapping pieces fused back (layout.MAX_PIECE)
@@ -103,13 +117,20 @@ class BarePlant:
         self.ctx = self.sim.get_mutable_context()
         self._next = self.diagram.AllocateDiscreteVariables()
         self._h, self._steps = sc.physics.time_step, 0
-        self.step = self._step_by_hand if by_hand else self._step
-        pc = plant.GetMyMutableContextFromRoot(self.ctx)
+        self._advance = self._step_by_hand if by_hand else self._step
+        self.step = self._step_and_reset if resets else self._advance
+        self._plant, self._pc = plant, plant.GetMyMutableContextFromRoot(self.ctx)
         x, y, z, yaw = tile.start_xyz_yaw
-        plant.SetPositions(pc, standing_positions(plant, h, [x, y, z + sc.spawn_height], yaw))
+        self._q0 = standing_positions(plant, h, [x, y, z + sc.spawn_height], yaw)
+        plant.SetPositions(self._pc, self._q0)
+        self._tile, self._termination = tile, config.termination
+        self._heights, self._trunk = tile.height.tolist(), TRUNK_SIZE.tolist()
+        self._episode_steps = int(round(config.episode_length / config.control_dt))
+        self._since_reset, self.episodes = 0, 0
         self._x_des = np.zeros(24)
         self._x_des[:12] = joint_targets(np.zeros(12), sc.pd)
-        self._port = plant.get_desired_state_input_port(h.model).FixValue(pc, self._x_des)
+        self._port = plant.get_desired_state_input_port(h.model).FixValue(self._pc,
+                                                                          self._x_des)
         self._pd, self._dt = sc.pd, config.control_dt
         self._rng = np.random.default_rng(seed)
         self._amplitude = amplitude
@@ -123,6 +144,36 @@ class BarePlant:
     def _step(self) -> None:
         self._targets()
         self.sim.AdvanceTo(self.ctx.get_time() + self._dt)
+
+    def _step_and_reset(self) -> None:
+        """One control period; then, as the env ends an episode (LeepsEnv._evaluate), the robot
+        back to its standing start at rest if it fell (roll or pitch past the env's limits,
+        the base lower than its min_base_height over the ground under it, or the trunk box's
+        lowest corner within 5 mm of that ground: a geometric stand-in for the env's
+        trunk-contact end) or its episode timed out."""
+        self._advance()
+        self._since_reset += 1
+        # In Python floats, so that the reference's own check costs a few us (numpy's scalar
+        # calls and sample_maps took ~45 us, a tenth of a step).
+        w, x, y, z, px, py, pz = self._plant.GetPositions(self._pc)[0:7].tolist()
+        scale = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w * scale, x * scale, y * scale, z * scale
+        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        g = self._tile.grid  # the nearest cell, clamped to the grid (scan_dots.map_index)
+        i = min(max(round((px - g.x0) / g.resolution), 0), g.nx - 1)
+        j = min(max(round((py - g.y0) / g.resolution), 0), g.ny - 1)
+        ground = self._heights[i][j]
+        lowest = pz - 0.5 * (abs(r20) * self._trunk[0] + abs(r21) * self._trunk[1]
+                             + abs(r22) * self._trunk[2])
+        tc = self._termination
+        if (abs(math.atan2(r21, r22)) > tc.max_roll
+                or abs(math.asin(min(max(-r20, -1.0), 1.0))) > tc.max_pitch
+                or pz - ground < tc.min_base_height or lowest - ground < 0.005
+                or self._since_reset >= self._episode_steps):
+            self._plant.SetPositions(self._pc, self._q0)
+            self._plant.SetVelocities(self._pc, np.zeros(self._plant.num_velocities()))
+            self._since_reset = 0
+            self.episodes += 1
 
     def _step_by_hand(self) -> None:
         self._targets()
@@ -142,10 +193,16 @@ def timed(step, steps: int) -> float:
 
 
 def env_stepper(env, num_envs: int, seed: int = 1, amplitude: float = 1.0):
+    """step() of the env with fresh uniform actions; step.episodes[0] counts the episodes it
+    ended."""
     rng = np.random.default_rng(seed)
+    episodes = [0]
 
     def step():
-        env.step(rng.uniform(-amplitude, amplitude, size=(num_envs, 12)).astype(np.float32))
+        done = env.step(rng.uniform(-amplitude, amplitude, size=(num_envs, 12))
+                        .astype(np.float32))[2]
+        episodes[0] += int(np.count_nonzero(done))
+    step.episodes = episodes
     return step
 
 
@@ -321,14 +378,18 @@ def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, wa
     plants = [BarePlant(config, kind, seed=k, amplitude=amplitude) for k in range(n)]
     # The env next to the bare plant in either order; the second bare plant two chunks away
     # from it, so that its spread is no smaller than the env's would be from timing alone.
+    reset = BarePlant(config, kind, seed=2, amplitude=amplitude, resets=True)
+    env_step = env_stepper(env, n, amplitude=amplitude)
     steps = {"bare": (BarePlant(config, kind, amplitude=amplitude).step, 1),
-             "env": (env_stepper(env, n, amplitude=amplitude), n),
+             "env": (env_step, n),
+             "reset": (reset.step, 1),
              "twin": (BarePlant(config, kind, seed=1, amplitude=amplitude).step, 1),
              "bareN": (lambda: [p.step() for p in plants], n)}
     for step, _ in steps.values():
         timed(step, warmup)
     rates = {k: [] for k in steps}
     physics = []  # [s] per env-step, per round
+    env_step.episodes[0], reset.episodes = 0, 0
     for r in range(rounds):
         for k in (list(steps) if r % 2 == 0 else list(steps)[::-1]):
             step, count = steps[k]
@@ -337,7 +398,9 @@ def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, wa
             rates[k].append(count * chunk / dt)
             if k == "env":
                 physics.append((env.timing["physics"] - p0) / (chunk * n))
-    out.put(({k: np.array(v) for k, v in rates.items()}, np.array(physics)))
+    steps_each = rounds * chunk
+    out.put(({k: np.array(v) for k, v in rates.items()}, np.array(physics),
+             (n * steps_each / max(env_step.episodes[0], 1), steps_each / max(reset.episodes, 1))))
 
 
 def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warmup: int,
@@ -355,15 +418,21 @@ def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warm
     p = ctx.Process(target=_interleaved_child, args=(config, kind, chunk, rounds, warmup,
                                                      amplitude, out))
     p.start()
-    rates, physics = _get(out, "interleaved")
+    rates, physics, lengths = _get(out, "interleaved")
     p.join()
     q = lambda x: np.percentile(x, [25, 50, 75])  # noqa: E731
     bare_s = 1.0 / rates["bare"]  # [s] per bare plant step, per round
+    reset_s = 1.0 / rates["reset"]
     env_s = 1.0 / rates["env"]  # [s] per env-step
     return {"env": q(rates["env"] / rates["bare"]), "twin": q(rates["twin"] / rates["bare"]),
             "bareN": q(rates["bareN"] / rates["bare"]), "envN": q(rates["env"] / rates["bareN"]),
             "physics": q(physics / bare_s), "rest": q((env_s - physics) / bare_s),
-            "bare": float(np.median(rates["bare"])), "env_rate": float(np.median(rates["env"]))}
+            "bare": float(np.median(rates["bare"])), "env_rate": float(np.median(rates["env"])),
+            "reset_rate": float(np.median(rates["reset"])),
+            "env_reset": q(rates["env"] / rates["reset"]),
+            "reset_bare": q(rates["reset"] / rates["bare"]),
+            "physics_reset": q(physics / reset_s), "rest_reset": q((env_s - physics) / reset_s),
+            "lengths": lengths}
 
 
 def _paired_chunk_child(config: EnvConfig, env_ids, chunk: int, rounds: int, warmup: int,
@@ -380,7 +449,9 @@ def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, round
     """Quartiles over rounds of (env-steps/s of config.num_envs envs split over 2 processes,
     both starting a chunk together, the slower one's time counting) / (the bare plant's
     steps/s in this process, timed alone while both children wait), in alternating order;
-    and the bare plant's median rate. Call it before this process builds anything else."""
+    the bare plant's median rate; and the same two against the bare plant reset as the env
+    resets (BarePlant(resets=True)), timed next to it. Call it before this process builds
+    anything else."""
     half = config.num_envs // 2
     cfg = dataclasses.replace(config, num_envs=half)
     go, out = ctx.Barrier(3, timeout=TIMEOUT), ctx.Queue()
@@ -390,24 +461,31 @@ def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, round
     for c in children:
         c.start()
     bare = BarePlant(config, kind, amplitude=amplitude)
+    reset = BarePlant(config, kind, seed=2, amplitude=amplitude, resets=True)
     timed(bare.step, warmup)
+    timed(reset.step, warmup)
 
     def envs() -> float:
         go.wait()
         return 2 * half * chunk / max(_get(out, "2-process"), _get(out, "2-process"))
-    ratios, bare_rates = [], []
+    ratios, reset_ratios, bare_rates, reset_rates = [], [], [], []
     for r in range(rounds):
         if r % 2 == 0:
             e = envs()
             b = chunk / timed(bare.step, chunk)
+            b_reset = chunk / timed(reset.step, chunk)
         else:
+            b_reset = chunk / timed(reset.step, chunk)
             b = chunk / timed(bare.step, chunk)
             e = envs()
         ratios.append(e / b)
+        reset_ratios.append(e / b_reset)
         bare_rates.append(b)
+        reset_rates.append(b_reset)
     for c in children:
         c.join()
-    return np.percentile(ratios, [25, 50, 75]), float(np.median(bare_rates))
+    return (np.percentile(ratios, [25, 50, 75]), float(np.median(bare_rates)),
+            np.percentile(reset_ratios, [25, 50, 75]), float(np.median(reset_rates)))
 
 
 def rss_per_env(ctx, config: EnvConfig) -> tuple[float, float]:
@@ -435,9 +513,9 @@ def main():
     ap.add_argument("--robots-per-world", type=int, default=None,
                     help="envs per Drake world (default: EnvConfig's)")
     ap.add_argument("--actions", choices=["random", "zero"], default="random",
-                    help="random: U(-1, 1) (robots fall; the env resets them, the bare plant "
-                    "does not); zero: every robot stands, so env and bare plant simulate the "
-                    "same states")
+                    help="random: U(-1, 1) (the env resets its robots at least every 8 s, "
+                    "the bare plant never: see 'reset as the env resets'); zero: every robot "
+                    "stands, so env and bare plant simulate the same states")
     ap.add_argument("--malloc", choices=MALLOCS, default="auto",
                     help="the allocator of this process and every one it starts "
                     "(leeps_drake/malloc.py; auto: tcmalloc if installed)")
@@ -549,10 +627,20 @@ def main():
               f"(IQR {rest[0]:.2f}-{rest[2]:.2f}). {n} bare plants in turn / the bare plant "
               f"{m['bareN'][1]:.2f} (IQR {m['bareN'][0]:.2f}-{m['bareN'][2]:.2f}); the env / "
               f"them {m['envN'][1]:.2f} (IQR {m['envN'][0]:.2f}-{m['envN'][2]:.2f})")
-    for n, (q, b) in inter2.items():
+        er, rb, phr, rr = m["env_reset"], m["reset_bare"], m["physics_reset"], m["rest_reset"]
+        le, lr = m["lengths"]
+        print(f"  against the bare plant reset as the env resets ({m['reset_rate']:.0f} steps/s, "
+              f"{rb[1]:.2f}x the bare plant, IQR {rb[0]:.2f}-{rb[2]:.2f}; episodes of "
+              f"{lr:.0f} steps there, {le:.0f} in the env): {n} envs / it median {er[1]:.2f} "
+              f"(IQR {er[0]:.2f}-{er[2]:.2f})  (goal >= 0.85 per core); per env-step over its "
+              f"step: physics {phr[1]:.2f} (IQR {phr[0]:.2f}-{phr[2]:.2f}), the rest "
+              f"{rr[1]:.2f} (IQR {rr[0]:.2f}-{rr[2]:.2f})")
+    for n, (q, b, qr, br) in inter2.items():
         print(f"interleaved on 2 processes ({args.rounds} rounds of {args.chunk} steps; the bare "
               f"plant, {b:.0f} steps/s, timed in turn while both wait): {n} envs / one bare plant "
-              f"median {q[1]:.2f} (IQR {q[0]:.2f}-{q[2]:.2f})  (goal >= 1.8)")
+              f"median {q[1]:.2f} (IQR {q[0]:.2f}-{q[2]:.2f})  (goal >= 1.8); / the bare plant "
+              f"reset as the env resets ({br:.0f} steps/s) {qr[1]:.2f} "
+              f"(IQR {qr[0]:.2f}-{qr[2]:.2f})")
     for n in args.envs:
         r, r2 = med[("bareN", n, 1)], med[("bareN", n, 2)]
         print(f"bare plant x {n} in one process: {r:9.0f} steps/s ({r / bare_rate:.2f}x one "
