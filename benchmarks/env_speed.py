@@ -62,8 +62,8 @@ process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 from __future__ import annotations
 
 import argparse
-import math
 import dataclasses
+import math
 import multiprocessing as mp
 import queue
 import re
@@ -376,8 +376,9 @@ def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, wa
     env.reset()
     n = config.num_envs
     plants = [BarePlant(config, kind, seed=k, amplitude=amplitude) for k in range(n)]
-    # The env next to the bare plant in either order; the second bare plant two chunks away
-    # from it, so that its spread is no smaller than the env's would be from timing alone.
+    # The env next to the bare plant in either order and the reset plant next to the env; the
+    # second bare plant three chunks away from the bare one, so that its spread is no smaller
+    # than the env's would be from timing alone.
     reset = BarePlant(config, kind, seed=2, amplitude=amplitude, resets=True)
     env_step = env_stepper(env, n, amplitude=amplitude)
     steps = {"bare": (BarePlant(config, kind, amplitude=amplitude).step, 1),
