@@ -72,8 +72,8 @@ def collect(ckpt, curriculum_state, num_envs: int, robots_per_world: int, steps:
         out["leg"].append(env.body_contact[:, 1].copy())
         # A reset zeroes the env's foot forces (LeepsEnv._reset_envs): no error for those.
         out["error"].append(np.where(done, np.nan, np.abs(f - env.foot_force).max(axis=(1, 2))))
-    return {k: np.concatenate([np.asarray(x) for x in v]) for k, v in out.items()}, \
-        cfg.contact_tolerance
+    arrays = {k: np.concatenate([np.asarray(x) for x in v]) for k, v in out.items()}
+    return arrays, cfg.contact_tolerance
 
 
 def main(argv=None):

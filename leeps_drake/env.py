@@ -144,8 +144,9 @@ class LeepsEnv:
         self.world_failures = 0  # solver failures (one per failed world step)
         self.broken_episodes = 0  # cut by a solver failure or a non-finite state
         # Wall seconds spent: physics (the worlds' steps, their contact solves read through the
-        # generalized contact forces, and the state reads), contacts (foot forces from them, ContactResults
-        # reads), obs_rew (rewards, terminations, observations), reset (finished episodes).
+        # generalized contact forces, and the state reads), contacts (foot forces from them,
+        # ContactResults reads), obs_rew (rewards, terminations, observations), reset (finished
+        # episodes).
         self.timing = {"physics": 0.0, "contacts": 0.0, "obs_rew": 0.0, "reset": 0.0}
         self._qi = np.arange(7, NQ)  # joints in the robot layout (env_instance.EnvWorld)
         self._vi = np.arange(6, NV)
