@@ -12,7 +12,9 @@ on Boxes (the goal's reference) timed before and after every other chunk (bare, 
 to the mean of the two reference chunks around it. Variants: the bare plant on Convex hulls
 (what the worlds' pools hold); 1, 4 and 16 one-robot worlds; two 8-robot worlds (16 envs, the
 default), with and without domain randomization and reset noise, and with every robot given the
-same actions; 16 bare plants in turn.
+same actions, and (random actions only) with only 0, 1 or 4 robots of each world moving, the
+rest given zero actions (a world's contact problem is one SAP solve, its iterations set by
+its hardest robot); 16 bare plants in turn.
 """
 from __future__ import annotations
 
@@ -59,13 +61,19 @@ def hull_bare_plant(config: EnvConfig, amplitude: float) -> BarePlant:
         drake_geometry._register = register
 
 
-def world_stepper(config: EnvConfig, amplitude: float, rng, same_actions: bool = False):
+def world_stepper(config: EnvConfig, amplitude: float, rng, same_actions: bool = False,
+                  moving: int | None = None):
     """(step, robots): the env's worlds built, reset and settled by LeepsEnv, then stepped
-    directly (EnvWorld.step) with fresh uniform actions."""
+    directly (EnvWorld.step) with fresh uniform actions. moving: only the first `moving` robots
+    of each world get them (in the settling steps too), the rest zero actions (standing)."""
     env = LeepsEnv(config)
     env.reset()
+    still = np.concatenate([np.arange(w.num_robots) >= (w.num_robots if moving is None
+                                                            else moving) for w in env.worlds])
     for _ in range(30):
-        env.step(rng.uniform(-amplitude, amplitude, (config.num_envs, 12)))
+        a = rng.uniform(-amplitude, amplitude, (config.num_envs, 12))
+        a[still] = 0.0
+        env.step(a)
     worlds = env.worlds
 
     def step():
@@ -73,6 +81,8 @@ def world_stepper(config: EnvConfig, amplitude: float, rng, same_actions: bool =
         for w in worlds:
             actions = (np.tile(a, (w.num_robots, 1)) if same_actions
                        else rng.uniform(-amplitude, amplitude, (w.num_robots, 12)))
+            if moving is not None:
+                actions[moving:] = 0.0
             w.step(actions, config.control_dt)
     return step, config.num_envs
 
@@ -104,6 +114,11 @@ def main(argv=None):
     variants["2 eight-robot worlds, no DR, same actions"] = world_stepper(
         dataclasses.replace(sixteen, randomization=NO_RANDOMIZATION), amp, rng,
         same_actions=True)
+    if args.actions == "random":
+        # A world's contact problem is solved as one: what its hardest robot costs, all pay.
+        for m in (0, 1, 4):
+            variants[f"2 eight-robot worlds, {m} of 8 moving"] = world_stepper(
+                sixteen, amp, rng, moving=m)
     names = list(variants)
     for step, _ in [(ref_step, 1)] + list(variants.values()):
         timed(step, args.chunk)
