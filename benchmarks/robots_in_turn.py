@@ -68,8 +68,8 @@ def world_stepper(config: EnvConfig, amplitude: float, rng, same_actions: bool =
     of each world get them (in the settling steps too), the rest zero actions (standing)."""
     env = LeepsEnv(config)
     env.reset()
-    still = np.concatenate([np.arange(w.num_robots) >= (w.num_robots if moving is None
-                                                            else moving) for w in env.worlds])
+    still = (np.zeros(config.num_envs, bool) if moving is None
+             else np.concatenate([np.arange(w.num_robots) >= moving for w in env.worlds]))
     for _ in range(30):
         a = rng.uniform(-amplitude, amplitude, (config.num_envs, 12))
         a[still] = 0.0
