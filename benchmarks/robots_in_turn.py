@@ -13,8 +13,8 @@ to the mean of the two reference chunks around it. Variants: the bare plant on C
 (what the worlds' pools hold); 1, 4 and 16 one-robot worlds; two 8-robot worlds (16 envs, the
 default), with and without domain randomization and reset noise, and with every robot given the
 same actions, and (random actions only) with only 0, 1 or 4 robots of each world moving, the
-rest given zero actions (a world's contact problem is one SAP solve, its iterations set by
-its hardest robot); 16 bare plants in turn.
+rest given zero actions (a world's contact problem is one SAP solve: what does one moving robot
+cost the others?); 16 bare plants in turn.
 """
 from __future__ import annotations
 
@@ -115,7 +115,7 @@ def main(argv=None):
         dataclasses.replace(sixteen, randomization=NO_RANDOMIZATION), amp, rng,
         same_actions=True)
     if args.actions == "random":
-        # A world's contact problem is solved as one: what its hardest robot costs, all pay.
+        # A world's contact problem is solved as one: what does one moving robot cost the rest?
         for m in (0, 1, 4):
             variants[f"2 eight-robot worlds, {m} of 8 moving"] = world_stepper(
                 sixteen, amp, rng, moving=m)
