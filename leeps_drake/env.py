@@ -6,6 +6,10 @@ infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Obser
 (layouts in observations.py): proprio, priv, scan, apex, factors, history. The returned arrays
 are reused every step: copy what you keep.
 
+Each step's infos["episode"] summarizes the episodes that ended: per reward term (rew_*),
+success, traversed, length_s, success/<kind>, and end/<reason>, the share that ended each way
+(END_REASONS).
+
 Task (paper Sec. II-B): reach the tile's target point (or the point `target_distance` along the
 course); 8 s episodes; the task reward (eq. 3) acts after 6 s. A curriculum over (terrain type,
 level) promotes an env whose episode traversed > 60% of the course and demotes one that failed.
@@ -362,7 +366,10 @@ class LeepsEnv:
         failed = ~time_out[ended]
         kinds = [self.curriculum.kind_of(i) for i in ended]
         if self.cfg.curriculum.eval_difficulty < 0:
-            self.curriculum.update(ended, frac, failed)
+            # A broken episode (the simulator's fault) moves no level: it was cut short, so its
+            # traversed fraction would demote it.
+            judged = ~self._causes[0][ended]
+            self.curriculum.update(ended[judged], frac[judged], failed[judged])
         self.last_success[ended] = success
         self.last_traversed[ended] = frac
         self.last_distance[ended] = d
@@ -374,6 +381,8 @@ class LeepsEnv:
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))
         info["length_s"] = float(np.mean(self.t[ended]))
+        for k, reason in enumerate(END_REASONS):  # how the episodes ended, as shares
+            info[f"end/{reason}"] = float(np.mean(self.last_end_reason[ended] == k))
         for kind in set(kinds):
             m = np.array([k == kind for k in kinds])
             info[f"success/{kind}"] = float(np.mean(success[m]))

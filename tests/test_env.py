@@ -149,6 +149,7 @@ def test_time_out_at_8_s_is_flagged_with_an_episode_summary():
     assert ep["rew_termination"] == 0.0 and "success/flat" in ep
     np.testing.assert_array_equal(env.t, 0.0)  # auto-reset
     assert [END_REASONS[r] for r in env.last_end_reason] == ["time_out"] * 2
+    assert ep["end/time_out"] == 1.0 and ep["end/tilt"] == 0.0
 
 
 @pytest.mark.parametrize("where", ["begin_step", "generalized_contact_forces", "finish_step"])
@@ -159,12 +160,16 @@ def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(mon
     env.reset()
     for _ in range(5):
         env.step(np.zeros((2, 12)))
+    env.curriculum.levels[:] = 2
     monkeypatch.setattr(env.worlds[0], where, lambda *args: False)
     _, r, done, infos = env.step(np.zeros((2, 12)))
     assert done.all() and infos["time_outs"].all()  # bootstrapped, not a failure
     assert infos["episode"]["rew_termination"] == 0.0
     assert [END_REASONS[k] for k in env.last_end_reason] == ["broken"] * 2
+    assert infos["episode"]["end/broken"] == 1.0
     assert env.broken_episodes == 2 and env.world_failures == 1
+    # Cut after 0.12 s, far short of the course: no demotion (the simulator's fault).
+    np.testing.assert_array_equal(env.curriculum.levels, 2)
 
 
 def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
@@ -182,6 +187,7 @@ def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     assert r[0] < -9.9
     assert env.curriculum.levels[0] == 1  # a failure demotes
     assert END_REASONS[env.last_end_reason[0]] == "tilt"
+    assert infos["episode"]["end/tilt"] == 1.0 and infos["episode"]["end/time_out"] == 0.0
     assert env.last_distance[0] == pytest.approx(np.linalg.norm(goal_xy - start_xy), abs=0.01)
 
 
