@@ -10,6 +10,8 @@ within the success radius of their target, at the env's own curriculum level), t
 samples at which that mean first reached 0.5, 0.8 and 0.9, the mean and highest curriculum
 level, and the mean level over the span's first and last `level_window` iterations (is it
 rising?; at most half the span each).
+Where the run logs them, also how the episodes ended (Episode/end/<reason>: time-out, broken,
+body contact, tilt, low base, off course).
 Success here is measured under the training curriculum; training/evaluate.py measures it at a
 fixed difficulty.
 """
@@ -73,6 +75,19 @@ def _worker_balance(cols) -> list[str]:
             f"(medians); the fastest waited {wait:.0%} of the collection time"]
 
 
+def _end_reasons(cols) -> list[str]:
+    """From the Episode/end/<reason> columns (where logged): the mean share of the episodes
+    that ended each way, over the iterations in which episodes ended."""
+    ends = {k.split("/")[-1]: v for k, v in cols.items() if k.startswith("Episode/end/")}
+    rows = [np.isfinite(v) for v in ends.values()]
+    if not rows or not np.logical_or.reduce(rows).any():
+        return []
+    shares = ", ".join(f"{r} {np.nanmean(v):.2f}" for r, v in ends.items()
+                       if np.isfinite(v).any())
+    n = int(np.logical_or.reduce(rows).sum())
+    return [f"how episodes ended (mean share over {n} iterations): {shares}"]
+
+
 def _mean_or_dash(values) -> str:
     finite = np.asarray(values)[np.isfinite(values)]
     return f"{finite.mean():.1f}" if len(finite) else "--"
@@ -115,6 +130,7 @@ def report(run_dir: Path, since: int = 0, window: int = 50, until: int | None = 
         f"PPO update {update / (collect + update):.0%}",
         *_end_to_end(cols),
         *_worker_balance(cols),
+        *_end_reasons(cols),
         *([f"{paused.sum()} paused iteration(s): {excess[-1] / 60:.1f} min taken out"]
           if paused.any() else []),
         f"success = trailing mean over {window} iterations with episodes of that kind",

@@ -49,3 +49,23 @@ def test_report_finds_when_flat_success_passed_0_8(tmp_path):
     assert "iterations 5..12: 0.00M samples" in part
     row = next(line for line in part.splitlines() if line.startswith("| flat"))
     assert row.split("|")[5].strip() == "--"
+
+
+def test_report_gives_the_mean_share_of_each_end_reason_where_logged(tmp_path):
+    names = ["iteration", "samples", "wall_time", "collection_time", "update_time",
+             "samples_per_s", "Episode/success/flat", "Episode/end/time_out",
+             "Episode/end/tilt"]
+    with (tmp_path / "progress.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        w.writerow([0, 100, 10.0, 7.5, 2.5, 10.0, "", "", ""])  # no episode ended
+        w.writerow([1, 200, 20.0, 7.5, 2.5, 10.0, 1.0, 0.5, 0.5])
+        w.writerow([2, 300, 30.0, 7.5, 2.5, 10.0, 1.0, 1.0, 0.0])
+    assert ("how episodes ended (mean share over 2 iterations): time_out 0.75, tilt 0.25"
+            in report(tmp_path, window=1))
+    names_without = names[:7]
+    with (tmp_path / "progress.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names_without)
+        w.writerow([0, 100, 10.0, 7.5, 2.5, 10.0, 1.0])
+    assert "how episodes ended" not in report(tmp_path, window=1)
