@@ -45,6 +45,8 @@ def _as_arrays(weights: dict) -> dict:
 
 def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args):
     torch.set_num_threads(1)
+    # The action noise: one stream per worker (by its first env id), set by the run's seed.
+    torch.manual_seed(teacher_cfg.runner.seed * 100_003 + int(env_args[1][0]))
     from training.normalizer import ObservationNormalizer
     from training.ppo import PPO, env_mirror
     from training.teacher import build_teacher, required_groups
@@ -63,7 +65,9 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
     n = env.num_envs
     obs_np = {g: np.zeros((n, s), np.float32) for g, s in sizes.items()}
     obs_t = {g: torch.from_numpy(x) for g, x in obs_np.items()}
-    raw = env.reset()
+    # The envs are reset at the first collect, not here: a resumed run's curriculum levels
+    # arrive after the workers start (load_curriculum), and the first tiles must be theirs.
+    raw = None
     gamma = cfg.ppo.gamma
     try:
         while True:
@@ -78,6 +82,8 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                                                 for k, v in weights[key].items()})
                 if norm_state is not None:
                     normalizer.load_state_dict(norm_state)
+                if raw is None:
+                    raw = env.reset()
                 infos_per_step = []
                 with torch.inference_mode():
                     for t in range(T):

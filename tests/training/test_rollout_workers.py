@@ -48,3 +48,59 @@ def test_chunked_workers_feed_the_runner(tmp_path):
         assert "rollout workers over 1 iterations" in report(tmp_path)
     finally:
         env.close()
+
+
+def test_a_resumed_runs_first_chunk_starts_on_tiles_of_the_loaded_levels(tmp_path):
+    """train.py loads a resumed run's curriculum after the workers start: their envs must not be
+    reset (tiles made) before it arrives, or every env's first episode runs on a level-0 tile
+    and is judged against the loaded level."""
+    import dataclasses
+
+    import numpy as np
+
+    from leeps_drake.env import LeepsEnv
+    cfg = load_config(TrainRunConfig, REPO / "training" / "configs" / "smoke.yaml",
+                      "{workers: 2, rollout: chunked}")
+    env = make_rollout_env(cfg)
+    try:
+        states = env.curriculum_state()
+        for st in states:
+            st["levels"] = np.full_like(np.asarray(st["levels"]), cfg.env.curriculum.num_levels - 1)
+        env.load_curriculum_state(states)
+        runner = OnPolicyRunner(env, cfg.teacher, tmp_path)
+        runner._collect({}, {})
+        first = {g: env.chunk(f"raw/{g}")[0] for g in ("proprio", "scan", "factors")}
+    finally:
+        env.close()
+
+    def first_obs(load: bool) -> dict:
+        """The same workers' envs, built here, reset with or without the loaded levels."""
+        out = {g: [] for g in first}
+        for ids, st in zip(env.parts, states):
+            e = LeepsEnv(dataclasses.replace(cfg.env, num_envs=len(ids)), env_ids=ids)
+            if load:
+                e.curriculum.load_state_dict(st)
+            obs = e.reset()
+            for g in first:
+                out[g].append(obs[g].copy())
+        return {g: np.concatenate(v) for g, v in out.items()}
+    loaded, initial = first_obs(True), first_obs(False)
+    assert any(not np.array_equal(loaded[g], initial[g]) for g in first)  # the test can tell
+    for g in first:
+        np.testing.assert_array_equal(first[g], loaded[g])
+
+
+def test_two_runs_of_one_seed_collect_the_same_first_chunk(tmp_path):
+    """The workers' action noise comes from the run's seed, not from each process's start."""
+    cfg = load_config(TrainRunConfig, REPO / "training" / "configs" / "smoke.yaml",
+                      "{workers: 2, rollout: chunked}")
+    chunks = []
+    for run in range(2):
+        env = make_rollout_env(cfg)
+        try:
+            runner = OnPolicyRunner(env, cfg.teacher, tmp_path / str(run))
+            runner._collect({}, {})
+            chunks.append(runner.storage.actions.clone())
+        finally:
+            env.close()
+    torch.testing.assert_close(chunks[0], chunks[1], atol=0.0, rtol=0.0)
