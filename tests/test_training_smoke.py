@@ -332,6 +332,43 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
     assert abs(other["dq_mean"]) < 0.05 and r["mirrored"]
 
 
+def test_sensitivity_finds_the_one_group_a_policy_reads(smoke_run, capsys):
+    """A policy whose action is its first 12 scan dots: shuffling the scan moves it, shuffling
+    any other group moves nothing; the smoke run's own policy prints a row per group."""
+    import dataclasses
+
+    import torch
+
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    from training import sensitivity as sens
+    ckpt = load_policy_checkpoint(smoke_run / "last.pt")
+
+    class ScanOnly:
+        obs_sizes = ckpt.teacher.obs_sizes
+        normalizer = None
+
+        def normalize(self, obs):
+            return {g: np.asarray(x, dtype=np.float32) for g, x in obs.items()}
+
+        def act(self, obs, **_):
+            return torch.as_tensor(obs["scan"][:, :12]).clone()
+
+    r = sens.sensitivity(dataclasses.replace(ckpt, teacher=ScanOnly()), kind="barrier",
+                         difficulty=0.5, envs=2, seconds=0.6)
+    assert 2 <= r["states"] <= 60 and r["z_std"] is None
+    assert r["scan"]["change"] > 0.0
+    for g in ckpt.teacher.obs_sizes:
+        if g != "scan":
+            assert r[g]["change"] == 0.0, g
+    sens.main(["--policy", str(smoke_run / "last.pt"), "--envs", "2", "--seconds", "0.2"])
+    printed = capsys.readouterr().out
+    for g in ckpt.teacher.obs_sizes:
+        assert f"| {g} |" in printed
+    assert "factor latent z_t" in printed
+    with pytest.raises(SystemExit, match="does not exist"):
+        sens.main(["--policy", str(smoke_run / "missing.pt")])
+
+
 def test_grow_obs_adds_apex_dots_without_changing_the_policy_and_the_run_resumes(tmp_path):
     """A run trained with the forward apex grid only, grown to the default grids (6 more dots
     behind the base): same actions, values and latents for any values of the new dots."""
