@@ -35,6 +35,34 @@ if str(REPO) not in sys.path:
 GAIT_SEED = 123  # env seed, as training/evaluate.py's EVAL_SEED
 
 
+def fixed_difficulty_env(checkpoint, kind: str, difficulty: float, envs: int, seed: int):
+    """A LeepsEnv of `envs` envs on the checkpoint's env config with a fresh tile of one kind
+    and difficulty every episode (as training/evaluate.py's)."""
+    from leeps_drake.env import LeepsEnv
+    cfg = checkpoint.env_config
+    cur = dataclasses.replace(cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
+                              tile_refresh_episodes=1, kind_weights={})
+    return LeepsEnv(dataclasses.replace(cfg, num_envs=envs, seed=seed, curriculum=cur))
+
+
+def episode_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of the tools that run a policy's episodes on one kind and difficulty."""
+    ap.add_argument("--policy", type=Path, required=True)
+    ap.add_argument("--kind", default="flat")
+    ap.add_argument("--difficulty", type=float, default=0.0)
+    ap.add_argument("--envs", type=int, default=8)
+    ap.add_argument("--seconds", type=float, default=3.0)
+
+
+def load_policy_or_exit(path: Path, tool: str):
+    """The checkpoint at path (systems/policy.load_policy_checkpoint), or SystemExit with one
+    line naming the tool and the missing file."""
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    if not path.is_file():
+        raise SystemExit(f"{tool}: error: policy file {path} does not exist")
+    return load_policy_checkpoint(path)
+
+
 def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
          seconds: float = 3.0, skip: float = 0.5, seed: int = GAIT_SEED,
          mirrored: bool = False) -> dict:
@@ -42,16 +70,13 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
     import torch
 
     from leeps_drake import rewards as rew
-    from leeps_drake.env import LeepsEnv
     from leeps_drake.observations import quat_to_matrix, roll_pitch_of
     from leeps_drake.robot import DEFAULT_Q, JOINT_NAMES, Q_LOWER, Q_UPPER
     from training.mirror import ObservationMirror
     if not 0.0 <= skip < seconds:
         raise ValueError(f"need 0 <= skip < seconds, got skip {skip}, seconds {seconds}")
     cfg = checkpoint.env_config
-    cur = dataclasses.replace(cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
-                              tile_refresh_episodes=1, kind_weights={})
-    env = LeepsEnv(dataclasses.replace(cfg, num_envs=envs, seed=seed, curriculum=cur))
+    env = fixed_difficulty_env(checkpoint, kind, difficulty, envs, seed)
     teacher = checkpoint.teacher
     lo_a, hi_a = env.action_bounds
     lo_q, hi_q = rew.soft_joint_limits(Q_LOWER, Q_UPPER, cfg.reward_params.soft_dof_pos_limit)
@@ -100,21 +125,14 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", type=Path, required=True)
-    ap.add_argument("--kind", default="flat")
-    ap.add_argument("--difficulty", type=float, default=0.0)
-    ap.add_argument("--envs", type=int, default=8)
-    ap.add_argument("--seconds", type=float, default=3.0)
+    episode_arguments(ap)
     ap.add_argument("--skip", type=float, default=0.5)
     ap.add_argument("--mirrored", action="store_true",
                     help="act with the policy's mirror image (checks the mirror)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    from leeps_drake.systems.policy import load_policy_checkpoint
-    if not args.policy.is_file():
-        raise SystemExit(f"gait.py: error: policy file {args.policy} does not exist")
     try:
-        ckpt = load_policy_checkpoint(args.policy)
+        ckpt = load_policy_or_exit(args.policy, "gait.py")
         r = gait(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.skip,
                  mirrored=args.mirrored)
     except ValueError as e:

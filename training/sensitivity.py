@@ -15,7 +15,6 @@ has collapsed to a constant leaves the actor blind to mass, motor strength, fric
 latency, whatever their values.
 """
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -26,6 +25,9 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from training.gait import (episode_arguments, fixed_difficulty_env,  # noqa: E402
+                           load_policy_or_exit)
+
 
 def sensitivity(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
                 seconds: float = 3.0, seed: int = 0) -> dict:
@@ -34,11 +36,8 @@ def sensitivity(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: i
     encoder), "states", "action_abs"}."""
     import torch
 
-    from leeps_drake.env import LeepsEnv
     cfg = checkpoint.env_config
-    cur = dataclasses.replace(cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
-                              tile_refresh_episodes=1, kind_weights={})
-    env = LeepsEnv(dataclasses.replace(cfg, num_envs=envs, seed=seed, curriculum=cur))
+    env = fixed_difficulty_env(checkpoint, kind, difficulty, envs, seed)
     teacher = checkpoint.teacher
     groups = list(teacher.obs_sizes)
     obs = env.reset()
@@ -77,19 +76,12 @@ def sensitivity(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: i
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", type=Path, required=True)
-    ap.add_argument("--kind", default="flat")
-    ap.add_argument("--difficulty", type=float, default=0.0)
-    ap.add_argument("--envs", type=int, default=8)
-    ap.add_argument("--seconds", type=float, default=3.0)
+    episode_arguments(ap)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    from leeps_drake.systems.policy import load_policy_checkpoint
-    if not args.policy.is_file():
-        raise SystemExit(f"sensitivity.py: error: policy file {args.policy} does not exist")
     try:
-        ckpt = load_policy_checkpoint(args.policy)
+        ckpt = load_policy_or_exit(args.policy, "sensitivity.py")
         r = sensitivity(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.seed)
     except ValueError as e:
         raise SystemExit(f"sensitivity.py: error: {e}")
