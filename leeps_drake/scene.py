@@ -86,28 +86,30 @@ def add_plant(builder, config: SceneConfig, sampled_outputs: bool = True):
     return AddMultibodyPlant(plant_config(config.physics, sampled_outputs), builder)
 
 
-def add_plant_and_robot(builder, config: SceneConfig):
+def add_plant_and_robot(builder, config: SceneConfig, sampled_outputs: bool = True):
     """The plant, scene graph and A1 with built-in PD gains (not finalized)."""
-    plant, scene_graph = add_plant(builder, config)
+    plant, scene_graph = add_plant(builder, config, sampled_outputs)
     handles = add_a1(plant, kp=config.pd.kp, kd=config.pd.kd)
     return plant, scene_graph, handles
 
 
 def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
                 scan_config=None, depth_config=None, policy=None,
-                show_scans: bool = False) -> Scene:
+                show_scans: bool = False, sampled_outputs: bool = True) -> Scene:
     """Builds the diagram. `tile` overrides config.terrain; `meshcat` adds a visualizer.
 
     scan_config adds a ScanDotSensor; depth_config a depth camera on the A1's D435i frame;
     policy (a systems.policy.PolicyCheckpoint) a PolicySystem driving the PdController (then
-    there is no exported `action` port); show_scans draws the scan dots in Meshcat.
+    there is no exported `action` port); show_scans draws the scan dots in Meshcat;
+    sampled_outputs: the plant's use_sampled_output_ports (with a policy, True acts as the env
+    at latency 0, False at latency 1: systems.policy.PolicySystem).
     """
     from leeps_drake.terrain.drake_geometry import add_tile_geometry
     tile = make_scene_tile(config) if tile is None else tile
     if policy is not None and scan_config is None:
         scan_config = policy.env_config.scan
     builder = DiagramBuilder()
-    plant, scene_graph, handles = add_plant_and_robot(builder, config)
+    plant, scene_graph, handles = add_plant_and_robot(builder, config, sampled_outputs)
     add_tile_geometry(plant, tile, friction=config.physics.friction)
     plant.Finalize()
     pd = add_pd_controller(builder, plant, handles, config.pd)

@@ -16,6 +16,22 @@ from training import train  # noqa: E402
 SMOKE = REPO / "training" / "configs" / "smoke.yaml"
 
 
+class RawPolicy:
+    """A stand-in teacher for the tools' tests: acts with act_fn(raw observations), no
+    normalizer."""
+
+    normalizer = None
+
+    def __init__(self, obs_sizes, act_fn):
+        self.obs_sizes, self._act = obs_sizes, act_fn
+
+    def normalize(self, obs):
+        return {g: np.asarray(x, dtype=np.float32) for g, x in obs.items()}
+
+    def act(self, obs, **_):
+        return self._act(obs)
+
+
 def _rows(run_dir: Path):
     with open(run_dir / "progress.csv") as f:
         return list(csv.DictReader(f))
@@ -228,9 +244,10 @@ def test_simulate_rejects_a_file_that_is_not_a_checkpoint(tmp_path, capsys):
     assert len(err) == 1 and "bogus.pt" in err[0]
 
 
-def test_policy_system_matches_the_env(smoke_run):
-    """The teacher in a Drake diagram (PolicySystem + ScanDotSensor) moves the robot as it does
-    in the training env with the same tile, no randomization and the diagram's 1-step latency."""
+def _diagram_and_env_paths(ck, teacher, steps: int, sampled_outputs: bool):
+    """Base positions after each control step: the policy in a Drake diagram (PolicySystem +
+    ScanDotSensor, plant with or without sampled output ports), and in the env on the same tile
+    without randomization at latency 0 after one zero-action step and at latency 1."""
     import dataclasses
 
     from pydrake.systems.analysis import Simulator
@@ -238,36 +255,74 @@ def test_policy_system_matches_the_env(smoke_run):
     from leeps_drake.config import TerrainConfig
     from leeps_drake.env import LeepsEnv
     from leeps_drake.scene import build_scene
-    from leeps_drake.systems.policy import load_policy_checkpoint
-    ck = load_policy_checkpoint(smoke_run / "last.pt")
     ec = ck.env_config
-    still = dataclasses.replace(ec.randomization, added_mass=[0.0, 0.0],
-                                motor_strength=[1.0, 1.0], friction=[1.0, 1.0],
-                                latency_steps=[1, 1], xy_noise=0.0, yaw_noise=0.0,
-                                joint_noise=0.0)
     cur = dataclasses.replace(ec.curriculum, kinds=["flat"], eval_difficulty=0.0)
-    env = LeepsEnv(dataclasses.replace(ec, num_envs=1, randomization=still, curriculum=cur))
-    obs = env.reset()
-    t = ck.teacher
-    steps, in_env = 15, []
-    for _ in range(steps):
-        a = t.act(t.normalize({g: obs[g] for g in t.obs_sizes}), estimated_priv=False,
-                  adapted_latent=False).numpy()
-        obs, *_ = env.step(a)
-        in_env.append(env.q_full[0, 4:7].copy())
+    paths = {}
+    for latency in (0, 1):
+        still = dataclasses.replace(ec.randomization, added_mass=[0.0, 0.0],
+                                    motor_strength=[1.0, 1.0], friction=[1.0, 1.0],
+                                    latency_steps=[latency, latency], xy_noise=0.0,
+                                    yaw_noise=0.0, joint_noise=0.0)
+        env = LeepsEnv(dataclasses.replace(ec, num_envs=1, randomization=still, curriculum=cur))
+        obs, path = env.reset(), []
+        for k in range(steps):
+            if latency == 0 and k == 0:
+                a = np.zeros((1, 12))  # as the diagram's first step
+            else:
+                a = teacher.act(teacher.normalize({g: obs[g] for g in teacher.obs_sizes}),
+                                estimated_priv=False, adapted_latent=False).numpy()
+            obs, *_ = env.step(a)
+            path.append(env.q_full[0, 4:7].copy())
+        paths[latency] = np.array(path)
     scene = build_scene(dataclasses.replace(ec.scene, terrain=TerrainConfig(kind="flat")),
-                        tile=env.tiles[0], policy=ck)
+                        tile=env.tiles[0], policy=dataclasses.replace(ck, teacher=teacher),
+                        sampled_outputs=sampled_outputs)
     sim = Simulator(scene.diagram)
     ctx = sim.get_mutable_context()
     scene.set_start(ctx)
     sim.Initialize()
     pc = scene.plant.GetMyContextFromRoot(ctx)
-    in_diagram = []
+    path = []
     for k in range(steps):
         sim.AdvanceTo(ec.control_dt * (k + 1))
-        in_diagram.append(scene.plant.GetPositions(pc)[4:7].copy())
-    # Measured: <= 1.2 mm (box vs convex-hull terrain contact); the robot moves ~4 cm.
-    np.testing.assert_allclose(np.array(in_diagram), np.array(in_env), atol=5e-3)
+        path.append(scene.plant.GetPositions(pc)[4:7].copy())
+    return np.array(path), paths
+
+
+def test_policy_system_matches_the_env(smoke_run):
+    """The teacher in a Drake diagram moves the robot as it does in the training env with the
+    same tile and no randomization, at the latency the diagram's plant gives
+    (systems.policy.PolicySystem)."""
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ck = load_policy_checkpoint(smoke_run / "last.pt")
+    diagram, env = _diagram_and_env_paths(ck, ck.teacher, 15, sampled_outputs=True)
+    np.testing.assert_allclose(diagram, env[0], atol=5e-3)
+
+
+@pytest.mark.parametrize("sampled_outputs, latency", [(True, 0), (False, 1)])
+def test_policy_system_acts_at_the_latency_it_reports(smoke_run, sampled_outputs, latency):
+    """A policy whose joints follow a 2.5 Hz sine of the episode time it observes (time_left):
+    the diagram's robot follows the env's at the latency the PolicySystem feeds the policy,
+    and not the other one."""
+    import math
+
+    import torch
+
+    from leeps_drake.observations import FACTOR, PROPRIO
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ck = load_policy_checkpoint(smoke_run / "last.pt")
+    seen = []
+
+    def swing(obs):
+        seen.append(float(obs["factors"][0, FACTOR["latency"]][0]))
+        t = (1.0 - torch.as_tensor(obs["proprio"][:, PROPRIO["time_left"]])) * 8.0
+        return (1.5 * torch.sin(2 * math.pi * 2.5 * t)).repeat(1, 12)
+
+    diagram, env = _diagram_and_env_paths(ck, RawPolicy(ck.teacher.obs_sizes, swing), 25,
+                                          sampled_outputs)
+    err = {k: float(np.abs(diagram - p).max()) for k, p in env.items()}
+    assert seen[-1] == latency  # the diagram's factor (the env ones come first)
+    assert err[latency] < 5e-3 and err[1 - latency] > 3 * err[latency], err
 
 
 def test_gait_reports_every_joint_and_the_base(smoke_run, tmp_path, capsys):
@@ -303,19 +358,13 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
     from training import gait as gait_mod
     ckpt = load_policy_checkpoint(smoke_run / "last.pt")
 
-    class HipOnStop:
-        obs_sizes = ckpt.teacher.obs_sizes
-        normalizer = None
+    def hip_on_stop(obs):
+        a = torch.zeros(len(next(iter(obs.values()))), 12)
+        a[:, 6] = 8.0  # RL hip (robot.JOINT_NAMES order)
+        return a
 
-        def normalize(self, obs):
-            return obs
-
-        def act(self, obs, **_):
-            a = torch.zeros(len(next(iter(obs.values()))), 12)
-            a[:, 6] = 8.0  # RL hip (robot.JOINT_NAMES order)
-            return a
-
-    r = gait_mod.gait(dataclasses.replace(ckpt, teacher=HipOnStop()), envs=2, seconds=1.0)
+    hip_policy = RawPolicy(ckpt.teacher.obs_sizes, hip_on_stop)
+    r = gait_mod.gait(dataclasses.replace(ckpt, teacher=hip_policy), envs=2, seconds=1.0)
     hip, other = r["joints"]["RL_hip_joint"], r["joints"]["FL_hip_joint"]
     assert hip["dq_mean"] == pytest.approx(Q_UPPER[6] - DEFAULT_Q[6], abs=0.03)
     assert hip["dq_std"] < 0.02 and hip["action_mean"] == pytest.approx(8.0)
@@ -324,7 +373,7 @@ def test_gait_finds_a_leg_held_on_its_stop(smoke_run):
     # Its mirror image drives the rear-right hip with -8 instead: (8^2 + 8^2) / 12 per joint.
     assert r["mirror_error"] == pytest.approx(128.0 / 12.0)
     # Acting with the mirror image puts the rear-right hip on its lower stop instead.
-    r = gait_mod.gait(dataclasses.replace(ckpt, teacher=HipOnStop()), envs=2, seconds=1.0,
+    r = gait_mod.gait(dataclasses.replace(ckpt, teacher=hip_policy), envs=2, seconds=1.0,
                       mirrored=True)
     hip, other = r["joints"]["RR_hip_joint"], r["joints"]["FR_hip_joint"]
     assert hip["dq_mean"] == pytest.approx(Q_LOWER[9] - DEFAULT_Q[9], abs=0.03)
@@ -343,17 +392,9 @@ def test_sensitivity_finds_the_one_group_a_policy_reads(smoke_run, capsys):
     from training import sensitivity as sens
     ckpt = load_policy_checkpoint(smoke_run / "last.pt")
 
-    class ScanOnly:
-        obs_sizes = ckpt.teacher.obs_sizes
-        normalizer = None
-
-        def normalize(self, obs):
-            return {g: np.asarray(x, dtype=np.float32) for g, x in obs.items()}
-
-        def act(self, obs, **_):
-            return torch.as_tensor(obs["scan"][:, :12]).clone()
-
-    r = sens.sensitivity(dataclasses.replace(ckpt, teacher=ScanOnly()), kind="barrier",
+    scan_only = RawPolicy(ckpt.teacher.obs_sizes,
+                          lambda obs: torch.as_tensor(obs["scan"][:, :12]).clone())
+    r = sens.sensitivity(dataclasses.replace(ckpt, teacher=scan_only), kind="barrier",
                          difficulty=0.5, envs=2, seconds=0.6)
     assert 2 <= r["states"] <= 60 and r["z_std"] is None
     assert r["scan"]["change"] > 0.0

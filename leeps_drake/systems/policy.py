@@ -66,7 +66,20 @@ class PolicySystem(LeafSystem):
     action: 12 residual joint angles, policy order; connect to PdController's action input.
     Discrete state: [action (12), proprio history (H * 46), episode time (1)], updated every
     control_dt. Environment factors are the nominal ones (no randomization in this diagram)
-    with an action latency of one control step (see _update).
+    and the latency this diagram has, which depends on the plant (`latency_steps`):
+
+    * a plant with sampled output ports (Drake's default; scene.build_scene) takes its step
+      at t in an unrestricted update, which Drake runs before the discrete updates at t: this
+      system then reads the state after that step, and its action drives the next step from
+      that state, the env's latency 0. The first step (t = 0) holds the zero action, so the
+      diagram is the env at latency 0 after one zero-action step (this system's clock counts
+      that step; the history starts with the state after it);
+    * a plant without (`use_sampled_output_ports=False`, as the env's own worlds) steps in a
+      discrete update beside this one, from the same state: the action computed at t drives the
+      step at t + control_dt, the env's latency 1 from its reset on. Its contact results are
+      then those of the step about to be taken (the env's priv foot contacts are of the step
+      just taken): a policy that reads them drifts more from the env (tests/
+      test_training_smoke.py).
     """
 
     def __init__(self, *, checkpoint: PolicyCheckpoint, plant, handles, target):
@@ -87,6 +100,9 @@ class PolicySystem(LeafSystem):
             raise ValueError("the policy's scan layout has no dot at the base (0, 0)")
         H, P = env_cfg.history_length, obs_mod.PROPRIO_SIZE
         self._H = H
+        self.latency_steps = 0 if plant.has_sampled_output_ports() else 1
+        # [s] how far the state this system reads is past its own clock (see the docstring)
+        self._ahead = self._dt if self.latency_steps == 0 else 0.0
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._scan = self.DeclareVectorInputPort("terrain_scan", len(pts))
         self._apex = self.DeclareVectorInputPort("apex_scan", len(apex))
@@ -115,8 +131,9 @@ class PolicySystem(LeafSystem):
         goal_dir, dist = obs_mod.goal_in_yaw_frame(p[:, :2], yaw, self._target[:, :2])
         b = self._bufs
         proprio = np.zeros((1, obs_mod.PROPRIO_SIZE))
+        time_left = max(1.0 - (t + self._ahead) / self._cfg.episode_length, 0.0)
         obs_mod.write_proprio(proprio, R, omega_w, q[:, self._qi], v[:, self._vi], last_action,
-                              goal_dir, dist, np.array([1.0 - t / self._cfg.episode_length]))
+                              goal_dir, dist, np.array([time_left]))
         scan = self._scan.Eval(context)
         contact = np.zeros((1, 4))
         forces = np.zeros((4, 3))
@@ -135,10 +152,8 @@ class PolicySystem(LeafSystem):
         obs_mod.write_priv(priv, R, v_w, contact, np.array([height]),
                            self._target[:, 2] - p[:, 2])
         factors = np.zeros((1, obs_mod.FACTOR_SIZE))
-        # Latency 1: a periodic update at t changes the action the plant's step at t has
-        # already read (simultaneous discrete updates see the old state), so this diagram acts
-        # one control step late, as the env does with latency_steps = 1.
-        obs_mod.write_factors(factors, np.zeros(1), np.ones((1, 12)), np.ones(1), np.ones(1))
+        obs_mod.write_factors(factors, np.zeros(1), np.ones((1, 12)), np.ones(1),
+                              np.array([self.latency_steps]))
         if t == 0.0:
             history[:] = proprio[:, None, :]
         else:
