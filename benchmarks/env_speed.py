@@ -47,7 +47,7 @@ the env's robots, put back on their start whenever an episode ends (on flat ever
 the 2026-12-20 runs lasted the full 8 s). This bare plant (BarePlant(resets=True), another
 seed, in the same rounds) is put back at its standing start at rest after a control period that
 ends an episode by the env's rule: roll or pitch past TerminationConfig's limits, the base below
-min_base_height over the ground, the trunk box's lowest corner within 5 mm of the ground (a
+min_base_height over the ground or below min_base_z, the trunk box's lowest corner within 5 mm of the ground (a
 geometric stand-in for trunk contact, which needs contact results), or the 8 s time-out. Its
 mean episode length is printed beside the env's. It is the like-for-like reference of the
 per-core goal under random actions; with --actions zero every robot stands still and it is the
@@ -148,7 +148,8 @@ class BarePlant:
     def _step_and_reset(self) -> None:
         """One control period; then, as the env ends an episode (LeepsEnv._evaluate), the robot
         back to its standing start at rest if it fell (roll or pitch past the env's limits,
-        the base lower than its min_base_height over the ground under it, or the trunk box's
+        the base lower than its min_base_height over the ground under it or than min_base_z,
+        or the trunk box's
         lowest corner within 5 mm of that ground: a geometric stand-in for the env's
         trunk-contact end) or its episode timed out."""
         self._advance()
@@ -168,7 +169,8 @@ class BarePlant:
         tc = self._termination
         if (abs(math.atan2(r21, r22)) > tc.max_roll
                 or abs(math.asin(min(max(-r20, -1.0), 1.0))) > tc.max_pitch
-                or pz - ground < tc.min_base_height or lowest - ground < 0.005
+                or pz - ground < tc.min_base_height or pz < tc.min_base_z
+                or lowest - ground < 0.005
                 or self._since_reset >= self._episode_steps):
             self._plant.SetPositions(self._pc, self._q0)
             self._plant.SetVelocities(self._pc, np.zeros(self._plant.num_velocities()))

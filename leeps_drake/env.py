@@ -324,7 +324,8 @@ class LeepsEnv:
         # In END_REASONS[1:] order (broken, body_contact, tilt, low_base, off_course).
         self._causes = [broken, self._trunk_ends,
                         (np.abs(roll) > tc.max_roll) | (np.abs(pitch) > tc.max_pitch),
-                        p[:, 2] - ground < tc.min_base_height, lateral > tc.lateral_margin]
+                        (p[:, 2] - ground < tc.min_base_height) | (p[:, 2] < tc.min_base_z),
+                        lateral > tc.lateral_margin]
         terminated = ~broken & np.logical_or.reduce(self._causes[1:])
         time_out = ((self.t >= cfg.episode_length - 1e-9) & ~terminated) | broken
         self.broken_episodes += int(broken.sum())

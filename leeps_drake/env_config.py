@@ -46,6 +46,11 @@ class TerminationConfig:
     # (0.057 m half height) must keep its centre below 0.103 m; at 0.12 the top tunnel levels
     # could not be passed at all.
     min_base_height: float = 0.08
+    # [m] a base lower than this (tile frame: every course surface is at z >= 0, pits lie below)
+    # also ends the episode as low_base: a fall into a pit, which the height over the pit floor
+    # does not catch (EP ends at base z < -0.25). Without it a robot walking the pit floor to
+    # the time-out was promoted by its progress along x.
+    min_base_z: float = -0.25
     lateral_margin: float = 1.5  # [m] farther than this off the start-target line is off course
     # A trunk touching the terrain ends the episode (legged_gym). False: it does not (EP, whose
     # climbs brush the trunk over a barrier's edge); the trunk_collision reward term prices it.

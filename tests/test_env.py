@@ -191,6 +191,26 @@ def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     assert env.last_distance[0] == pytest.approx(np.linalg.norm(goal_xy - start_xy), abs=0.01)
 
 
+def test_a_fall_into_the_pit_ends_as_low_base_though_the_pit_floor_is_far_below():
+    """Standing on the floor of a 1 m gap pit the base is 0.28 m over the ground under it, but
+    below min_base_z: a failure (no promotion by its progress along the course)."""
+    for min_z, ends in ((-0.25, True), (-2.0, False)):
+        cfg = small_config(num_envs=1, kinds=("gap",))
+        cfg.curriculum = dataclasses.replace(cfg.curriculum, eval_difficulty=1.0)
+        cfg.termination = dataclasses.replace(cfg.termination, min_base_z=min_z)
+        env = LeepsEnv(cfg)
+        env.reset()
+        g = env.grid
+        j = int(round((0.0 - g.y0) / g.resolution))  # the course's centre line
+        i = int(np.flatnonzero(env.height_maps[0, :, j] < -0.9)[0]) + 2  # into the pit
+        floor = float(env.height_maps[0, i, j])
+        place_base(env, 0, (g.x0 + i * g.resolution, 0.0), z=floor + 0.28)
+        _, _, done, infos = env.step(np.zeros((1, 12)))
+        assert done[0] == ends and not infos["time_outs"][0]
+        if ends:
+            assert END_REASONS[env.last_end_reason[0]] == "low_base"
+
+
 def test_trunk_contact_ends_the_episode_only_when_configured():
     """legged_gym ends an episode on trunk contact; with termination.trunk_contact false (EP)
     it goes on and pays the trunk_collision term instead."""
