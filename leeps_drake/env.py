@@ -336,7 +336,8 @@ class LeepsEnv:
         d_goal = obs_mod.norm(self.goal[:, :2] - p[:, :2], axis=1)
         s = rew.StepData(
             t=self.t, episode_length=cfg.episode_length, task_start=cfg.task_start, base_pos=p,
-            base_vel=v_w, base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
+            base_vel=v_w, base_vel_b=np.einsum("nji,nj->ni", R, v_w),
+            base_omega_b=np.einsum("nji,nj->ni", R, omega_w),
             gravity_b=-R[:, 2, :], goal=self.goal, goal_dist=d_goal, q=q_j, qd=qd_j,
             q_default=DEFAULT_Q, q_soft_limits=self._q_soft_limits,
             action_range=self.action_bounds, action=actions,

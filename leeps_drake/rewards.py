@@ -37,6 +37,7 @@ class StepData:
     task_start: float  # [s] T_task
     base_pos: np.ndarray  # (N, 3) [m] world
     base_vel: np.ndarray  # (N, 3) [m/s] world
+    base_vel_b: np.ndarray  # (N, 3) [m/s] the same in the base frame
     base_omega_b: np.ndarray  # (N, 3) [rad/s] base frame
     gravity_b: np.ndarray  # (N, 3) gravity direction in the base frame
     goal: np.ndarray  # (N, 3) [m] world target point
@@ -230,8 +231,9 @@ def torques(s: StepData):
 
 @reward("lin_vel_z")
 def lin_vel_z(s: StepData):
-    """v_z^2: vertical base bouncing."""
-    return s.base_vel[:, 2] ** 2
+    """v_z^2 along the base's z axis (legged_gym's base_lin_vel): bouncing, not climbing (a
+    base walking up a slope or stairs along its own x axis pays nothing)."""
+    return s.base_vel_b[:, 2] ** 2
 
 
 @reward("ang_vel_xy")

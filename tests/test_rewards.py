@@ -22,7 +22,7 @@ def make_step(n: int = 2, **overrides) -> rew.StepData:
     f = dict(
         t=np.zeros(n), episode_length=T, task_start=T_TASK,
         base_pos=np.tile([0.0, 0.0, 0.28], (n, 1)), base_vel=np.zeros((n, 3)),
-        base_omega_b=np.zeros((n, 3)), gravity_b=np.tile([0.0, 0.0, -1.0], (n, 1)),
+        base_vel_b=np.zeros((n, 3)), base_omega_b=np.zeros((n, 3)), gravity_b=np.tile([0.0, 0.0, -1.0], (n, 1)),
         goal=np.tile(GOAL, (n, 1)), q=np.tile(DEFAULT_Q, (n, 1)), qd=np.zeros((n, 12)),
         q_default=DEFAULT_Q, q_soft_limits=rew.soft_joint_limits(Q_LOWER, Q_UPPER, 0.9),
         action_range=effective_action_range(PdConfig()),
@@ -166,7 +166,12 @@ def test_normalization_terms_zero_at_rest_and_quadratic():
     assert rew.action_rate(make_step(1, action=a, last_action=a))[0] == 0.0
     assert rew.dof_error(make_step(1, q=DEFAULT_Q[None] + 0.2))[0] == pytest.approx(12 * 0.04)
     assert rew.torques(make_step(1, torque=np.full((1, 12), 2.0)))[0] == pytest.approx(48.0)
-    assert rew.lin_vel_z(make_step(1, base_vel=np.array([[3.0, 3.0, 0.5]])))[0] == 0.25
+    assert rew.lin_vel_z(make_step(1, base_vel_b=np.array([[3.0, 3.0, 0.5]])))[0] == 0.25
+    # Walking up a 30 degree slope along the base's x axis at 1 m/s: 0.5 m/s up in the world,
+    # nothing along the base's z.
+    climb = make_step(1, base_vel=np.array([[0.87, 0.0, 0.5]]),
+                      base_vel_b=np.array([[1.0, 0.0, 0.0]]))
+    assert rew.lin_vel_z(climb)[0] == 0.0
     assert rew.ang_vel_xy(make_step(1, base_omega_b=np.array([[0.3, 0.4, 5.0]])))[0] == (
         pytest.approx(0.25))  # yaw rate is free
     g = RollPitchYaw(0.3, 0.0, 0.0).ToRotationMatrix().matrix().T @ [0.0, 0.0, -1.0]
