@@ -362,7 +362,11 @@ class LeepsEnv:
     def _finish_episodes(self, ended, time_out) -> dict[str, float]:
         p = self.q_full[ended, 4:7]
         d = np.linalg.norm(self.goal[ended, :2] - p[:, :2], axis=1)
-        success = d < self.cfg.success_radius
+        # The first true cause in END_REASONS order; 0 = the time limit.
+        reason = np.select([c[ended] for c in self._causes], np.arange(1, len(END_REASONS)), 0)
+        # A success ends at the time limit within success_radius of the target: a fall (or a
+        # broken simulation) next to the target is not one.
+        success = (d < self.cfg.success_radius) & (reason == 0)
         frac = np.array([traversed_fraction(self.tiles[i], self.start_xy[i], p[k, :2],
                                             self.goal[i]) for k, i in enumerate(ended)])
         failed = ~time_out[ended]
@@ -376,9 +380,7 @@ class LeepsEnv:
         self.last_traversed[ended] = frac
         self.last_distance[ended] = d
         self.last_end_state[ended] = self._qv[ended]
-        # The first true cause in END_REASONS order; 0 = the time limit.
-        self.last_end_reason[ended] = np.select([c[ended] for c in self._causes],
-                                                np.arange(1, len(END_REASONS)), 0)
+        self.last_end_reason[ended] = reason
         info = {f"rew_{k}": float(np.mean(v[ended])) for k, v in self.episode_sums.items()}
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))

@@ -116,7 +116,8 @@ class EnvConfig:
     control_dt: float = 0.02  # [s] policy period (50 Hz)
     episode_length: float = 8.0  # [s] T_episode
     task_start: float = 6.0  # [s] T_task
-    success_radius: float = 0.5  # [m] episode counts as a success within this of the target
+    success_radius: float = 0.5  # [m] an episode that runs to its time limit and ends within
+    # this of the target is a success
     # > 0: each episode's target lies this far [m] along the course axis from the tile's start
     # point (on the ground there) instead of at the tile's own target (~6-6.6 m out on single
     # obstacles). 3.0 on flat is the task of the Stable-Baselines3 reference (issue 5). On other

@@ -211,6 +211,20 @@ def test_a_fall_into_the_pit_ends_as_low_base_though_the_pit_floor_is_far_below(
             assert END_REASONS[env.last_end_reason[0]] == "low_base"
 
 
+def test_a_fall_next_to_the_target_is_not_a_success():
+    """Tipped over 0.2 m from the target: the episode ends by tilt within success_radius, and
+    it is a failure, not a success."""
+    env = LeepsEnv(small_config())
+    env.reset()
+    for _ in range(5):
+        env.step(np.zeros((2, 12)))
+    place_base(env, 0, env.goal[0, :2] - [0.2, 0.0], z=0.3, quat_wxyz=[0.0, 1.0, 0.0, 0.0])
+    _, _, done, infos = env.step(np.zeros((2, 12)))
+    assert done[0] and END_REASONS[env.last_end_reason[0]] == "tilt"
+    assert env.last_distance[0] < env.cfg.success_radius and not env.last_success[0]
+    assert infos["episode"]["success"] == 0.0
+
+
 def test_trunk_contact_ends_the_episode_only_when_configured():
     """legged_gym ends an episode on trunk contact; with termination.trunk_contact false (EP)
     it goes on and pays the trunk_collision term instead."""

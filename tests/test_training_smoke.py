@@ -469,6 +469,26 @@ def test_trace_records_every_state_of_evaluate_s_episodes(smoke_run, tmp_path, c
                     "--difficulty", "0.5"])
 
 
+def test_promotion_sums_count_a_success_only_when_the_episode_ran_to_its_time_limit(tmp_path):
+    """Episode records written before the present definition: a 'success' that ended by tilt
+    does not count; records that do not match their .json are one clear error."""
+    import json
+
+    from training import promotion
+    rows = [{"kind": "rough", "difficulty": 0.5, "success": True, "ended": "time_out"},
+            {"kind": "rough", "difficulty": 0.5, "success": True, "ended": "tilt"},
+            {"kind": "gap", "difficulty": 0.5, "success": False, "ended": "time_out"}]
+    (tmp_path / "eval_t_g_episodes.jsonl").write_text("\n".join(json.dumps(r) for r in rows))
+    results = [{"kind": "rough", "difficulty": 0.5, "episodes": 2, "success": 1.0},
+               {"kind": "gap", "difficulty": 0.5, "episodes": 1, "success": 0.0}]
+    (tmp_path / "eval_t_g.json").write_text(json.dumps({"results": results}))
+    assert promotion.group_success(tmp_path, "t", "g") == (0.5, 2)
+    results[1]["episodes"] = 2
+    (tmp_path / "eval_t_g.json").write_text(json.dumps({"results": results}))
+    with pytest.raises(ValueError, match="does not hold the episodes of eval_t_g.json"):
+        promotion.group_success(tmp_path, "t", "g")
+
+
 def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path):
     """The promotion suite on the smoke checkpoint (two one-episode groups): it writes what
     evaluate.py and training.gait write, skips groups already there, and the same policy under

@@ -6,8 +6,9 @@
 
 Every episode runs the deterministic policy (the Gaussian mean, on the privileged latent) in the
 training env with its domain randomization, on a fresh tile at the given difficulty, one episode
-per env; --stochastic adds the policy's Gaussian noise to that mean. Success = the base ends
-within the env's success_radius (0.5 m) of the target. Prints a markdown table (with the median
+per env; --stochastic adds the policy's Gaussian noise to that mean. Success = the episode
+runs to its time limit and the base ends within the env's success_radius (0.5 m) of the target
+(since 2026-12-20; before, a fall next to the target counted too). Prints a markdown table (with the median
 final distance to the target and why episodes ended: the time limit, a broken simulation, or
 a termination cause) and writes JSON; --episodes-out adds one JSON line per episode (how, when
 and where it ended, peak speed and tilt, mean tilt, its randomization: EPISODE_FIELDS), the
@@ -91,7 +92,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
 EPISODE_FIELDS = {
     "kind": "terrain kind",
     "difficulty": "d",
-    "success": "ended within success_radius of the target",
+    "success": "ended at the time limit within success_radius of the target",
     "ended": "END_REASONS entry",
     "traversed": "fraction of the course",
     "distance": "[m] base to target at the end",

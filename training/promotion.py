@@ -16,7 +16,8 @@ Runs in DIR, with `training/evaluate.py` (deterministic policy, 8 envs at a time
 each as evaluate.py writes them (.json, .md, _episodes.jsonl). A group whose .json is already
 there is not run again, so an interrupted check goes on where it stopped. Then it prints, per
 group, the summed success of TAG and of AGAINST (read from the same files of that tag) and
-whether TAG is even or better in every group: the rule for promoting it. `--compare-only`
+whether TAG is even or better in every group: the rule for promoting it. The sums are taken
+from the episode records by the present success definition (group_success). `--compare-only`
 reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the file a running
 training rewrites.
 """
@@ -70,13 +71,26 @@ def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT
 
 
 def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int]:
-    """(summed success over the group's cells, number of cells)."""
+    """(summed success over the group's cells, number of cells), from the group's episode
+    records (_episodes.jsonl) by the present definition: the episode ran to its time limit and
+    ended within success_radius. Files written before 2026-12-20 also counted a fall next to
+    the target; their .json keeps the success as written then."""
     path = out_dir / f"eval_{tag}_{group}.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"no {path.name} in {out_dir} (run the check for tag {tag} "
-                                "first)")
-    data = json.loads(path.read_text())
-    return sum(r["success"] for r in data["results"]), len(data["results"])
+    episodes = out_dir / f"eval_{tag}_{group}_episodes.jsonl"
+    for p in (path, episodes):
+        if not p.is_file():
+            raise FileNotFoundError(f"no {p.name} in {out_dir} (run the check for tag {tag} "
+                                    "first)")
+    cells: dict[tuple[str, float], list[bool]] = {}
+    for line in episodes.read_text().splitlines():
+        r = json.loads(line)
+        cells.setdefault((r["kind"], round(r["difficulty"], 9)), []).append(
+            bool(r["success"]) and r["ended"] == "time_out")
+    written = {(r["kind"], round(r["difficulty"], 9)): r["episodes"]
+               for r in json.loads(path.read_text())["results"]}
+    if {k: len(v) for k, v in cells.items()} != written:
+        raise ValueError(f"{episodes.name} does not hold the episodes of {path.name}")
+    return sum(sum(v) / len(v) for v in cells.values()), len(cells)
 
 
 def compare(out_dir: Path, tag: str, against: str, suite=SUITE) -> tuple[str, bool]:
