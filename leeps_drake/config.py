@@ -34,7 +34,9 @@ class PhysicsConfig:
     # (0.4 mm at 0.1, same physics cost; touchdown still sinks ~1 cm: contact is only detected
     # once penetrating, see README)
     sap_near_rigid_threshold: float = 0.1
-    friction: float = 1.0  # [-] Coulomb friction of the terrain (the robot's is the same)
+    # [-] Coulomb friction of the terrain. The robot's geometries keep Drake's default 1.0; in
+    # the training env its feet get the episode's friction combined against this one
+    friction: float = 1.0
     # MultibodyPlantConfig.contact_model. No geometry here has hydroelastic properties, so
     # Drake's default "hydroelastic_with_fallback" computes every contact as a point pair anyway,
     # after trying contact surfaces first: "point" gives bitwise the same states (100 steps of 16

@@ -116,7 +116,8 @@ class EnvWorld:
                         for k in range(K)]
         self.offsets = np.array([[0.0, ROBOT_SPACING * k, 0.0] for k in range(K)])
         props = ProximityProperties()
-        AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
+        mu = config.physics.friction  # the terrain's (the feet's is set per episode)
+        AddContactMaterial(friction=CoulombFriction(mu, mu), properties=props)
         # A box floor, not a HalfSpace (see heightmap.FLOOR_SIZE), under every robot's tile.
         span = ROBOT_SPACING * (K - 1)
         floor_pose = RigidTransform([0.0, 0.5 * span, FLOOR_Z - 0.5])
@@ -279,7 +280,7 @@ class EnvWorld:
         h = self.handles[k]
         h.base_body.SetMass(self.plant_context, self._nominal_mass[k] + added_mass)
         set_motor_strength(h, motor_strength)
-        mu = combined_friction_to_foot(friction)
+        mu = combined_friction_to_foot(friction, self.config.physics.friction)
         for g, base_props in zip(self._foot_geoms[k], self._foot_props[k]):
             props = ProximityProperties(base_props)
             props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))

@@ -4,6 +4,7 @@ Drake's inspector."""
 import dataclasses
 
 import numpy as np
+import pytest
 
 from leeps_drake.config import SceneConfig
 from leeps_drake.env_instance import PARK_Z, EnvWorld, box_hull, box_keys
@@ -101,3 +102,18 @@ def test_terrain_boxes_carry_no_hydroelastic_defaults_for_changeshape_to_copy():
         assert not props.HasProperty("hydroelastic", "resolution_hint")
         assert not props.HasProperty("hydroelastic", "hydroelastic_modulus")
         assert props.HasProperty("material", "coulomb_friction")
+
+
+def test_an_episodes_friction_is_the_combined_foot_terrain_coefficient_on_any_terrain():
+    """physics.friction is the terrain's; a robot's feet get the coefficient that makes Drake's
+    combined 2ab/(a+b) the episode's friction against it."""
+    from leeps_drake.config import PhysicsConfig
+    terrain = 0.8
+    world = EnvWorld(SceneConfig(physics=PhysicsConfig(friction=terrain)), [32])
+    world.set_dynamics(0, added_mass=0.0, motor_strength=np.ones(12), friction=0.6)
+    inspector = world.scene_graph.get_query_output_port().Eval(world.sg_context).inspector()
+    mu = lambda g: inspector.GetProximityProperties(g).GetProperty(  # noqa: E731
+        "material", "coulomb_friction").static_friction()
+    assert mu(world._pools[0][0]) == terrain
+    for g in world._foot_geoms[0]:
+        assert 2 * mu(g) * terrain / (mu(g) + terrain) == pytest.approx(0.6)
