@@ -7,8 +7,8 @@ infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Obser
 are reused every step: copy what you keep.
 
 Each step's infos["episode"] summarizes the episodes that ended: per reward term (rew_*),
-success, traversed, length_s, success/<kind>, and end/<reason>, the share that ended each way
-(END_REASONS).
+success, traversed, length_s, success/<kind> (with n/success/<kind>, the number of episodes of
+that kind), and end/<reason>, the share that ended each way (END_REASONS).
 
 Task (paper Sec. II-B): reach the tile's target point (or the point `target_distance` along the
 course); 8 s episodes; the task reward (eq. 3) acts after 6 s. A curriculum over (terrain type,
@@ -390,6 +390,7 @@ class LeepsEnv:
         for kind in set(kinds):
             m = np.array([k == kind for k in kinds])
             info[f"success/{kind}"] = float(np.mean(success[m]))
+            info[f"n/success/{kind}"] = int(m.sum())  # its weight (interface.episode_items)
         for v in self.episode_sums.values():
             v[ended] = 0.0
         return info

@@ -5,11 +5,16 @@
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 terminated: the episode ended by a failure (fall, trunk contact unless
-`termination.trunk_contact` is false, off course, solver failure);
-truncated: the 8 s time limit. Unlike the batched LeepsEnv, which resets a finished env inside
-`step`, this wrapper returns the episode's last observation and waits for `reset()`, as Gymnasium
-requires. `info["episode"]` holds the finished episode's summary (success, traversed, per-term
-reward sums), empty otherwise. Training uses the batched env; this is for checkers and tools.
+`termination.trunk_contact` is false, off course); truncated: the 8 s time limit, or a broken
+simulation (a solver failure or a non-finite state: not the policy's doing), whose last
+observation has its non-finite entries replaced within the observation space. Unlike the
+batched LeepsEnv, which resets a finished env inside `step`, this wrapper returns the episode's
+last observation and waits for `reset()`, as Gymnasium requires. The step that ends an episode
+has `info["leeps_episode"]`, the episode's summary (success, traversed, per-term reward sums,
+end/<reason>); `info["episode"]` is left to Gymnasium's RecordEpisodeStatistics and
+Stable-Baselines3's Monitor. `reset(seed=s)` rebuilds the env from seed s; a first reset without
+a seed draws one from entropy (Gymnasium's rule), so unseeded copies differ. Training uses the
+batched env; this is for checkers and tools.
 
 gymnasium is an optional dependency (`pip install leeps_drake[gym]`).
 """
@@ -107,6 +112,7 @@ class LeepsGymEnv(_Base):
         for g in self.obs_groups:
             lo, hi = _group_bounds(self._config, g, sizes[g])
             boxes[g] = spaces.Box(lo.astype(f32), hi.astype(f32), dtype=f32)
+        self._bounds = {g: (b.low, b.high) for g, b in boxes.items()}
         if flatten:
             self.observation_space = spaces.Box(
                 np.concatenate([b.low for b in boxes.values()]),
@@ -116,13 +122,18 @@ class LeepsGymEnv(_Base):
         c = self._config.scene.pd.action_clip
         self.action_space = spaces.Box(-c, c, (LeepsEnv.num_actions,), dtype=f32)
         self._needs_reset = True
+        self._seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """A new episode. A seed rebuilds the env (rng, curriculum, tiles) from that seed, so the
-        same seed gives the same episode; without one the env's rng runs on. options: unused."""
+        same seed gives the same episode; without one the env's rng runs on, and a first reset
+        without one draws its seed from entropy. options: unused."""
         super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(2**31 - 1))  # entropy-seeded by gym.Env.reset
         if seed is not None:
             self.env = _WaitForResetEnv(dataclasses.replace(self._config, seed=int(seed)))
+            self._seeded = True
         self.env.reset()
         self._needs_reset = False
         return self._obs(), {}
@@ -136,12 +147,19 @@ class LeepsGymEnv(_Base):
         truncated = bool(infos["time_outs"][0])
         terminated = bool(done[0]) and not truncated
         self._needs_reset = bool(done[0])
-        info = {"episode": dict(infos["episode"])}
+        info = {}
+        if done[0]:  # the episode's summary, without the batch's weights (interface.py)
+            info["leeps_episode"] = {k: v for k, v in infos["episode"].items()
+                                     if not k.startswith("n/")}
         return self._obs(), float(reward[0]), terminated, truncated, info
 
     def _obs(self):
         # LeepsEnv reuses its arrays every step: copy.
         obs = {g: self.env.obs[g][0].copy() for g in self.obs_groups}
+        for g, x in obs.items():
+            if not np.isfinite(x).all():  # a broken simulation's last state
+                lo, hi = self._bounds[g]
+                np.clip(np.nan_to_num(x, nan=0.0), lo, hi, out=x)
         return np.concatenate(list(obs.values())) if self.flatten else obs
 
     def close(self):

@@ -20,6 +20,7 @@ from leeps_drake.symmetry import mirror_spec
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
 from leeps_drake.terrain.curriculum import repartition
+from training.interface import merge_episode_infos
 
 
 def split_envs(num_envs: int, num_workers: int) -> list[np.ndarray]:
@@ -206,14 +207,8 @@ class ProcessVecEnv(WorkerPool):
         a = self._shared.arrays
         a["actions"][:] = actions
         replies = self._broadcast("step")
-        episode: dict[str, float] = {}
-        counts: dict[str, float] = {}
-        for info, k in replies:
-            for name, v in info.items():
-                episode[name] = episode.get(name, 0.0) + v * k
-                counts[name] = counts.get(name, 0.0) + k
-        episode = {name: v / counts[name] for name, v in episode.items() if counts[name] > 0}
-        infos = {"time_outs": a["time_outs"].copy(), "episode": episode, "log": {}}
+        infos = {"time_outs": a["time_outs"].copy(), "episode": merge_episode_infos(replies),
+                 "log": {}}
         return self.obs, a["rewards"].copy(), a["dones"].copy(), infos
 
     def timing_totals(self) -> dict[str, float]:

@@ -172,6 +172,31 @@ def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(mon
     np.testing.assert_array_equal(env.curriculum.levels, 2)
 
 
+def test_a_non_finite_state_is_cut_like_a_time_out_and_the_batch_goes_on(monkeypatch):
+    """NaN joint angles read back from a world (its feet's positions NaN too): that world's envs
+    end as broken, the others step on, and the next step starts from a reset state."""
+    cfg = small_config(num_envs=3)
+    cfg.robots_per_world = 2  # worlds of 2 and 1
+    env = LeepsEnv(cfg)
+    env.reset()
+    world = env.worlds[0]
+    read = world.read_state
+
+    def nan_joints(out):
+        read(out)
+        out[:, 7:10] = np.nan
+    monkeypatch.setattr(world, "read_state", nan_joints)
+    _, r, done, infos = env.step(np.zeros((3, 12)))
+    broken = [END_REASONS[k] == "broken" for k in env.last_end_reason]
+    assert np.isfinite(r).all() and done[:2].all() and infos["time_outs"][:2].all()
+    assert broken[:2] == [True, True] and not done[2]
+    assert env.broken_episodes == 2
+    monkeypatch.setattr(world, "read_state", read)
+    obs, r, done, _ = env.step(np.zeros((3, 12)))
+    assert np.isfinite(r).all() and not done.any()
+    assert all(np.isfinite(x).all() for x in obs.values())
+
+
 def test_flipped_trunk_terminates_as_failure_and_pays_the_penalty():
     env = LeepsEnv(small_config())
     env.reset()

@@ -38,7 +38,7 @@ def test_spaces_reset_and_step():
     assert obs2 in env.observation_space
     assert isinstance(reward, float) and np.isfinite(reward)
     assert terminated is False and truncated is False
-    assert info == {"episode": {}}
+    assert info == {}  # no summary until an episode ends
     assert not np.shares_memory(obs["proprio"], obs2["proprio"])
 
 
@@ -53,6 +53,9 @@ def test_seeded_reset_is_deterministic_and_seeds_differ():
     assert not np.array_equal(a["factors"], c["factors"])
     d, _ = env.reset()  # unseeded: continues the rng, a new randomization
     assert not np.array_equal(c["factors"], d["factors"])
+    # Unseeded from the start (Gymnasium's rule: a seed from entropy), two copies differ.
+    e, f = make().reset()[0], make().reset()[0]
+    assert not np.array_equal(e["factors"], f["factors"])
 
 
 def test_flatten_and_obs_groups():
@@ -75,7 +78,9 @@ def test_time_out_is_truncated_and_waits_for_reset():
         assert not (terminated or truncated)
     obs, _, terminated, truncated, info = env.step(np.zeros(12))
     assert truncated and not terminated
-    assert info["episode"]["success"] == 0.0 and "traversed" in info["episode"]
+    ep = info["leeps_episode"]
+    assert ep["success"] == 0.0 and "traversed" in ep and ep["end/time_out"] == 1.0
+    assert not any(k.startswith("n/") for k in ep)
     # time_left of the episode's last observation, not of a fresh episode
     assert obs["proprio"][-1] == pytest.approx(0.0, abs=1e-9)
     with pytest.raises(RuntimeError, match="call reset"):
@@ -95,8 +100,38 @@ def test_fall_is_terminated_not_truncated():
     inner.q_full[0] = q
     _, reward, terminated, truncated, info = env.step(np.zeros(12))
     assert terminated and not truncated
-    assert info["episode"]["rew_termination"] == -10.0
+    assert info["leeps_episode"]["rew_termination"] == -10.0
     assert reward < -9.9
+
+
+def test_episode_statistics_wrappers_see_their_own_key():
+    """Gymnasium's RecordEpisodeStatistics (CleanRL, SB3-style loggers) owns info["episode"];
+    the env's summary travels as info["leeps_episode"]."""
+    env = gym.wrappers.RecordEpisodeStatistics(make())
+    env.reset(seed=0)
+    inner = env.unwrapped.env
+    q = inner.instances[0].standing_state([0.0, 0.0, 0.3])
+    q[0:4] = [0.0, 1.0, 0.0, 0.0]  # upside down: the episode ends at the next step
+    inner.instances[0].set_state(q, np.zeros(18))
+    inner.q_full[0] = q
+    _, _, terminated, _, info = env.step(np.zeros(12))
+    assert terminated and info["episode"]["l"] == 1
+    assert info["leeps_episode"]["end/tilt"] == 1.0
+
+
+def test_a_broken_simulation_is_truncated_with_a_finite_last_observation(monkeypatch):
+    env = make()
+    env.reset(seed=0)
+    world = env.env.worlds[0]
+    read = world.read_state
+
+    def broken(out):
+        read(out)
+        out[:, 7:10] = np.nan  # three joint angles
+    monkeypatch.setattr(world, "read_state", broken)
+    obs, _, terminated, truncated, info = env.step(np.zeros(12))
+    assert truncated and not terminated and info["leeps_episode"]["end/broken"] == 1.0
+    assert obs in env.observation_space
 
 
 @pytest.mark.parametrize("flatten", [False, True])

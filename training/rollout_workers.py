@@ -18,6 +18,7 @@ import torch
 
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
+from training.interface import merge_episode_infos
 
 
 def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
@@ -171,12 +172,10 @@ class ChunkedRolloutWorkers(WorkerPool):
         self.busy_seconds = [busy for _, _, busy in replies]
         steps = []
         for t in range(self.T):
-            episode, counts, log, log_n = {}, {}, {}, {}
+            log, log_n = {}, {}
+            episode = merge_episode_infos([(infos[t][0], infos[t][1]) for infos, _, _ in replies])
             for infos, _, _ in replies:
-                ep, k, lg = infos[t]
-                for name, v in ep.items():
-                    episode[name] = episode.get(name, 0.0) + v * k
-                    counts[name] = counts.get(name, 0) + k
+                lg = infos[t][2]
                 for name, v in lg.items():  # "max_level/*" keeps the max, the rest average
                     if name.startswith("max_"):
                         log[name] = max(log.get(name, -np.inf), v)
@@ -184,8 +183,7 @@ class ChunkedRolloutWorkers(WorkerPool):
                     else:
                         log[name] = log.get(name, 0.0) + v
                         log_n[name] = log_n.get(name, 0) + 1
-            steps.append({"episode": {k: v / counts[k] for k, v in episode.items()
-                                      if counts[k] > 0},
+            steps.append({"episode": episode,
                           "log": {k: v / log_n[k] for k, v in log.items()}})
         return steps, replies[0][1]
 

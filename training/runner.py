@@ -24,7 +24,7 @@ import torch
 
 from training.checkpoint import (dataclass_from_dict, load_checkpoint, rng_state,
                                  save_checkpoint, seed_everything, set_rng_state)
-from training.interface import BatchedEnv
+from training.interface import BatchedEnv, episode_items
 from training.logger import ProgressLogger
 from training.normalizer import ObservationNormalizer
 from training.ppo import PPO, env_mirror
@@ -174,10 +174,10 @@ class OnPolicyRunner:
             self._ep_return[ended] = 0.0
             self._ep_length[ended] = 0
             # infos["episode"] holds means over the episodes that ended: weight by their count.
-            for k, v in infos.get("episode", {}).items():
+            for k, v, w in episode_items(infos.get("episode", {}), len(ended)):
                 key = f"Episode/{k}"
-                sums[key] = sums.get(key, 0.0) + float(v) * len(ended)
-                counts[key] = counts.get(key, 0.0) + len(ended)
+                sums[key] = sums.get(key, 0.0) + float(v) * w
+                counts[key] = counts.get(key, 0.0) + w
         for k, v in infos.get("log", {}).items():
             key = f"Log/{k}"
             sums[key] = sums.get(key, 0.0) + float(v)

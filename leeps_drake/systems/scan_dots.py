@@ -127,12 +127,13 @@ def map_index(grid: GridSpec, x: np.ndarray, y: np.ndarray,
     """Flat indices (N, P) of the nearest cells of points x, y (N, P): into a stack of num_maps
     per-env (nx, ny) maps flattened (row n into map n), or into one map (num_maps None).
 
-    Off-grid points clamp to the edge cell, as heightmap.sample_nearest does.
+    Off-grid points clamp to the edge cell, as heightmap.sample_nearest does; a non-finite one
+    (a broken simulation's state) reads cell 0 (fmax and fmin drop NaN).
     """
     i = np.rint((x - grid.x0) * (1.0 / grid.resolution))
     j = np.rint((y - grid.y0) * (1.0 / grid.resolution))
-    _clip(i, 0, grid.nx - 1, out=i)
-    _clip(j, 0, grid.ny - 1, out=j)
+    np.fmin(np.fmax(i, 0, out=i), grid.nx - 1, out=i)
+    np.fmin(np.fmax(j, 0, out=j), grid.ny - 1, out=j)
     flat = i * grid.ny
     flat += j
     if num_maps is not None:
