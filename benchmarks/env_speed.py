@@ -26,8 +26,10 @@ is fixed once and rewritten each control step with a fresh GetMutableData().set_
 targets of a random action. One policy step = one control period (EnvConfig.control_dt) for
 either. All are measured in this run, interleaved, after a warm-up; medians over repeats.
 
-Goals: env >= 0.85x bare per core; 2 processes >= 1.8x bare (one core). Printed beside them, the
-ceilings for the second ratio: the machine's own 2-core scaling on a pure-Python busy loop (1 vs
+Goals: env >= 0.85x bare per core; 2 processes >= 1.8x bare (one core), judged by the
+interleaved lines (the table's runs share one process and its bare plant ran slower there than
+alone or interleaved). Printed beside the table's 2-process rows, the ceilings for the second
+ratio: the machine's own 2-core scaling on a pure-Python busy loop (1 vs
 2 processes, >= 1 s each), and on Drake's own work: the n bare plants split over 2 processes
 that step together (as the chunks rows do) against the same n in one process.
 "each alone": the env and the bare plant again, each in a fresh process holding nothing else (a
@@ -35,7 +37,10 @@ training worker holds only its envs; in the table above they share one process w
 plants and the others, stepped in turn), run one after another, bare first and last.
 "interleaved" (measured first): the goal's per-core ratio taken chunk by chunk: a fresh process
 holds the env, the bare plant, a second bare plant (another seed) and n bare plants, and steps
-them in turn in chunks of --chunk policy steps (bare, env, second, n bare; reversed every round)
+them in turn in chunks of --chunk policy steps of the env and as many robot-steps of the others
+(a one-robot plant takes --chunk x n steps, so every chunk lasts about as long: since
+2026-12-20; before, every chunk took --chunk steps and the bare plant's 15 ms windows missed
+interruptions the env's 0.3-1.1 s caught) (bare, env, second, n bare; reversed every round)
 for --rounds rounds; printed: the quartiles over rounds of env / bare, second bare / bare (the
 method's own spread), n bare plants in turn / bare and env / n bare plants, and the env's
 physics (LeepsEnv.timing: its worlds' steps, contact solves and contact-force and state reads)
@@ -47,15 +52,18 @@ the env's robots, put back on their start whenever an episode ends (on flat ever
 the 2026-12-20 runs lasted the full 8 s). This bare plant (BarePlant(resets=True), another
 seed, in the same rounds) is put back at its standing start at rest after a control period that
 ends an episode by the env's rule: roll or pitch past TerminationConfig's limits, the base below
-min_base_height over the ground or below min_base_z, the trunk box's lowest corner within 5 mm of the ground (a
-geometric stand-in for trunk contact, which needs contact results), or the 8 s time-out. Its
+min_base_height over the ground or below min_base_z, the trunk box's lowest corner within 5 mm
+of the ground (a geometric stand-in for trunk contact, which needs contact results), or the 8 s
+time-out (no lateral limit, start noise or randomization: on flat with random actions every
+episode of both ran its 8 s). Its
 mean episode length is printed beside the env's. It is the like-for-like reference of the
 per-core goal under random actions; with --actions zero every robot stands still and it is the
 bare plant with a time-out.
 "interleaved on 2 processes": the same for the 2-process goal: two fresh worker processes with
 n/2 envs each (an odd n drops one) start each chunk together (the slower one's time counts),
 and this process, holding nothing else yet, times the bare plant and the bare plant reset as
-the env resets between their chunks.
+the env resets between their chunks, each over as many steps as one process's chunk has
+robot-steps.
 RSS per env (goal <= 20 MB): process RSS before/after building and resetting N envs, in a fresh
 process. --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
@@ -393,24 +401,29 @@ def _interleaved_child(config: EnvConfig, kind: str, chunk: int, rounds: int, wa
     rates = {k: [] for k in steps}
     physics = []  # [s] per env-step, per round
     env_step.episodes[0], reset.episodes = 0, 0
+    # Every chunk the same robot-steps (chunk * n), so the same wall time: a one-robot plant
+    # takes chunk * n steps where the env takes chunk. (Equal step counts gave the bare plant
+    # ~15 ms windows against the env's 0.3-1.1 s, which catch the machine's interruptions less.)
+    calls = {k: chunk * n // count for k, (_, count) in steps.items()}
     for r in range(rounds):
         for k in (list(steps) if r % 2 == 0 else list(steps)[::-1]):
             step, count = steps[k]
             p0 = env.timing["physics"]
-            dt = timed(step, chunk)
-            rates[k].append(count * chunk / dt)
+            dt = timed(step, calls[k])
+            rates[k].append(count * calls[k] / dt)
             if k == "env":
                 physics.append((env.timing["physics"] - p0) / (chunk * n))
-    steps_each = rounds * chunk
     out.put(({k: np.array(v) for k, v in rates.items()}, np.array(physics),
-             (n * steps_each / max(env_step.episodes[0], 1), steps_each / max(reset.episodes, 1))))
+             (n * rounds * chunk / max(env_step.episodes[0], 1),
+              rounds * calls["reset"] / max(reset.episodes, 1))))
 
 
 def interleaved(ctx, config: EnvConfig, kind: str, chunk: int, rounds: int, warmup: int,
                 amplitude: float) -> dict:
     """The env and the bare plant in one fresh process that holds only them, a second bare
     plant (another seed) and n bare plants stepped in turn, stepped in alternating chunks of
-    `chunk` policy steps (the order flipped every round, the env next to the bare plant): this
+    `chunk` policy steps of the env and as many robot-steps of the others (a one-robot plant
+    takes chunk * n steps; the order flipped every round, the env next to the bare plant): this
     machine's speed moves by tens of percent within seconds, and a ratio taken chunk by chunk
     compares what ran seconds apart. Returns the quartiles over rounds of env / bare, second
     bare / bare (the method's own spread), n bare / bare (n robots' worth of Drake stepped in
@@ -451,7 +464,8 @@ def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, round
                             warmup: int, amplitude: float) -> tuple[np.ndarray, float]:
     """Quartiles over rounds of (env-steps/s of config.num_envs envs split over 2 processes,
     both starting a chunk together, the slower one's time counting) / (the bare plant's
-    steps/s in this process, timed alone while both children wait), in alternating order;
+    steps/s in this process, timed alone while both children wait, over as many steps as one
+    child's chunk has robot-steps), in alternating order;
     the bare plant's median rate; and the same two against the bare plant reset as the env
     resets (BarePlant(resets=True)), timed next to it. Call it before this process builds
     anything else."""
@@ -471,15 +485,16 @@ def interleaved_two_process(ctx, config: EnvConfig, kind: str, chunk: int, round
     def envs() -> float:
         go.wait()
         return 2 * half * chunk / max(_get(out, "2-process"), _get(out, "2-process"))
+    m = half * chunk  # a bare chunk as long as one child's: the robot-steps of its chunk
     ratios, reset_ratios, bare_rates, reset_rates = [], [], [], []
     for r in range(rounds):
         if r % 2 == 0:
             e = envs()
-            b = chunk / timed(bare.step, chunk)
-            b_reset = chunk / timed(reset.step, chunk)
+            b = m / timed(bare.step, m)
+            b_reset = m / timed(reset.step, m)
         else:
-            b_reset = chunk / timed(reset.step, chunk)
-            b = chunk / timed(bare.step, chunk)
+            b_reset = m / timed(reset.step, m)
+            b = m / timed(bare.step, m)
             e = envs()
         ratios.append(e / b)
         reset_ratios.append(e / b_reset)
@@ -599,14 +614,17 @@ def main():
     env_rates = ", ".join(f"{n} envs {med[('env', n, 1)] / hand_rate:.2f}x" for n in args.envs)
     print(f"bare plant stepped by hand, as the env's worlds are (no Simulator): {hand_rate:.0f} "
           f"steps/s ({hand_rate / bare_rate:.2f}x); per core against it: {env_rates}")
+    print("The table's runs share this process with every other reference, and its bare plant "
+          "has run slower here than alone or interleaved: the goals are judged by the "
+          "interleaved lines below.")
     print(f"{'envs':>5} {'procs':>5} {'':>8} {'env-steps/s':>12} {'per proc':>9} "
-          f"{'x bare':>7} {'paired':>7} {'x bare*n':>9} {'x 1 proc':>8}  goal")
+          f"{'x bare':>7} {'paired':>7} {'x bare*n':>9} {'x 1 proc':>8}")
     for (name, n, procs), rate in med.items():
         if name in ("bare", "bareN", "uncut", "hand"):
             continue
-        goal = ">= 0.85 (per core)" if procs == 1 else (
-            f">= 1.8 (ceilings here: busy loop {busy_scaling:.2f}, bare plants "
-            f"{med[('bareN', n, 2)] / med[('bareN', n, 1)]:.2f})")
+        goal = "" if procs == 1 else (
+            f"(busy loop {busy_scaling:.2f}x on 2 processes, bare plants "
+            f"{med[('bareN', n, 2)] / med[('bareN', n, 1)]:.2f}x)")
         how = {"env": "lockstep" if procs == 2 else "", "chunks": "chunks"}[name]
         print(f"{n:5d} {procs:5d} {how:>8} {rate:12.0f} {rate / procs:9.0f} "
               f"{rate / bare_rate:7.2f} {paired[(name, n, procs)]:7.2f} "
@@ -621,8 +639,9 @@ def main():
               f"{np.median(pairs):.2f}  (goal >= 0.85 per core)")
     for n, m in inter.items():
         e, t, ph, rest = m["env"], m["twin"], m["physics"], m["rest"]
-        print(f"interleaved, in a fresh process ({args.rounds} rounds of {args.chunk} steps): {n} "
-              f"envs / bare plant median {e[1]:.2f} (IQR {e[0]:.2f}-{e[2]:.2f}; "
+        print(f"interleaved, in a fresh process ({args.rounds} rounds of {args.chunk} env steps, "
+              f"the bare plants' chunks of as many robot-steps): {n} envs / bare plant median "
+              f"{e[1]:.2f} (IQR {e[0]:.2f}-{e[2]:.2f}; "
               f"{m['env_rate']:.0f} against {m['bare']:.0f} steps/s)  (goal >= 0.85 per core); a "
               f"second bare plant / the bare plant {t[1]:.2f} (IQR {t[0]:.2f}-{t[2]:.2f}), the "
               f"method's own spread. Per env-step over the bare plant's step: the env's physics "
@@ -639,8 +658,9 @@ def main():
               f"step: physics {phr[1]:.2f} (IQR {phr[0]:.2f}-{phr[2]:.2f}), the rest "
               f"{rr[1]:.2f} (IQR {rr[0]:.2f}-{rr[2]:.2f})")
     for n, (q, b, qr, br) in inter2.items():
-        print(f"interleaved on 2 processes ({args.rounds} rounds of {args.chunk} steps; the bare "
-              f"plant, {b:.0f} steps/s, timed in turn while both wait): {n} envs / one bare plant "
+        print(f"interleaved on 2 processes ({args.rounds} rounds of {args.chunk} env steps; the "
+              f"bare plant, {b:.0f} steps/s, timed in turn while both wait, as many robot-steps "
+              f"as a process's chunk): {n} envs / one bare plant "
               f"median {q[1]:.2f} (IQR {q[0]:.2f}-{q[2]:.2f})  (goal >= 1.8); / the bare plant "
               f"reset as the env resets ({br:.0f} steps/s) {qr[1]:.2f} "
               f"(IQR {qr[0]:.2f}-{qr[2]:.2f})")

@@ -16,11 +16,11 @@ from multiprocessing import shared_memory
 import numpy as np
 
 from leeps_drake.env import EnvConfig, LeepsEnv
+from leeps_drake.episode_info import merge_episode_infos
 from leeps_drake.symmetry import mirror_spec
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
 from leeps_drake.terrain.curriculum import repartition
-from training.interface import merge_episode_infos
 
 
 def split_envs(num_envs: int, num_workers: int) -> list[np.ndarray]:

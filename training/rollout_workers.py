@@ -16,9 +16,9 @@ import time
 import numpy as np
 import torch
 
+from leeps_drake.episode_info import merge_episode_infos
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
-from training.interface import merge_episode_infos
 
 
 def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:

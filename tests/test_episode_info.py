@@ -1,7 +1,7 @@
-"""training/interface.py: merging the episode summaries of several envs."""
+"""leeps_drake/episode_info.py: merging the episode summaries of several envs."""
 import pytest
 
-from training.interface import episode_items, merge_episode_infos
+from leeps_drake.episode_info import episode_items, merge_episode_infos
 
 
 def test_a_kinds_success_is_weighted_by_that_kinds_episodes():
