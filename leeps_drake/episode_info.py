@@ -1,4 +1,4 @@
-"""Merging the episode summaries (infos["episode"]) of several envs or steps.
+"""Merging the episode summaries (infos["episode"]) and logs (infos["log"]) of several envs.
 
 Each figure of a step's infos["episode"] is a mean over the episodes that ended in that step;
 an entry "n/<name>" gives the number of episodes the mean of <name> is over when that is not
@@ -30,3 +30,19 @@ def merge_episode_infos(parts) -> dict[str, float]:
     out = {name: sums[name] / w for name, w in weights.items() if w > 0}
     out.update({f"n/{name}": weights[name] for name in out})
     return out
+
+
+def merge_logs(logs) -> dict[str, float]:
+    """One infos["log"] from several envs' of one step: "max_*" entries (max_level/<kind>) keep
+    the largest, the rest average over the envs that report them."""
+    out: dict[str, float] = {}
+    count: dict[str, int] = {}
+    for log in logs:
+        for name, v in log.items():
+            if name.startswith("max_"):
+                out[name] = max(out.get(name, -float("inf")), v)
+                count[name] = 1
+            else:
+                out[name] = out.get(name, 0.0) + v
+                count[name] = count.get(name, 0) + 1
+    return {name: v / count[name] for name, v in out.items()}

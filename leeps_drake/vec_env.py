@@ -16,7 +16,7 @@ from multiprocessing import shared_memory
 import numpy as np
 
 from leeps_drake.env import EnvConfig, LeepsEnv
-from leeps_drake.episode_info import merge_episode_infos
+from leeps_drake.episode_info import merge_episode_infos, merge_logs
 from leeps_drake.symmetry import mirror_spec
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
@@ -115,7 +115,7 @@ def _worker(conn, config: EnvConfig, env_ids, shm_name: str, obs_sizes, lo: int,
                 a["rewards"][lo:hi] = rew
                 a["dones"][lo:hi] = done
                 a["time_outs"][lo:hi] = info["time_outs"]
-                conn.send((info["episode"], int(np.sum(done))))
+                conn.send((info["episode"], int(np.sum(done)), info.get("log", {})))
             elif cmd == "reset":
                 publish(env.reset())
                 conn.send(None)
@@ -207,8 +207,9 @@ class ProcessVecEnv(WorkerPool):
         a = self._shared.arrays
         a["actions"][:] = actions
         replies = self._broadcast("step")
-        infos = {"time_outs": a["time_outs"].copy(), "episode": merge_episode_infos(replies),
-                 "log": {}}
+        infos = {"time_outs": a["time_outs"].copy(),
+                 "episode": merge_episode_infos([(ep, k) for ep, k, _ in replies]),
+                 "log": merge_logs([log for _, _, log in replies])}
         return self.obs, a["rewards"].copy(), a["dones"].copy(), infos
 
     def timing_totals(self) -> dict[str, float]:

@@ -436,6 +436,25 @@ def test_process_workers_match_in_process_envs():
         vec.close()
 
 
+def test_process_workers_log_the_curriculum_levels():
+    """When episodes end, the lockstep workers' curriculum levels reach infos["log"] (mean level
+    averaged, highest level kept), as the in-process env's do."""
+    cfg = small_config()
+    cfg.episode_length, cfg.task_start = 0.2, 0.1  # every episode times out at step 10
+    vec = ProcessVecEnv(cfg, num_workers=2)
+    try:
+        parts = vec.curriculum_state()
+        parts[0]["levels"], parts[1]["levels"] = [3], [6]
+        vec.load_curriculum_state(parts)
+        vec.reset()
+        for _ in range(10):
+            _, _, done, infos = vec.step(np.zeros((2, 12)))
+        assert done.all()  # standing at the start: both demoted, to 2 and 5
+        assert infos["log"] == {"level/flat": 3.5, "max_level/flat": 5.0}
+    finally:
+        vec.close()
+
+
 def test_serial_env_resumes_one_curriculum_part_and_a_workers_split():
     """Its own part loads as saved; a 2-worker checkpoint's two parts (flat at 3 and 4, rough
     at 5 and 7) are pooled by kind: the one flat env gets the first saved flat level, the

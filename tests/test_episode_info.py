@@ -1,7 +1,7 @@
 """leeps_drake/episode_info.py: merging the episode summaries of several envs."""
 import pytest
 
-from leeps_drake.episode_info import episode_items, merge_episode_infos
+from leeps_drake.episode_info import episode_items, merge_episode_infos, merge_logs
 
 
 def test_a_kinds_success_is_weighted_by_that_kinds_episodes():
@@ -20,3 +20,9 @@ def test_a_kinds_success_is_weighted_by_that_kinds_episodes():
     assert [name for name, _, _ in episode_items(merged, 5)] == [
         "success", "success/flat", "success/gap"]
     assert merge_episode_infos([({}, 0), ({}, 0)]) == {}
+
+
+def test_level_logs_average_the_means_and_keep_the_highest_level():
+    merged = merge_logs([{"level/gap": 2.0, "max_level/gap": 3.0},
+                         {"level/gap": 4.0, "max_level/gap": 6.0, "level/flat": 1.0}, {}])
+    assert merged == {"level/gap": 3.0, "max_level/gap": 6.0, "level/flat": 1.0}

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import torch
 
-from leeps_drake.episode_info import merge_episode_infos
+from leeps_drake.episode_info import merge_episode_infos, merge_logs
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
 
@@ -172,19 +172,10 @@ class ChunkedRolloutWorkers(WorkerPool):
         self.busy_seconds = [busy for _, _, busy in replies]
         steps = []
         for t in range(self.T):
-            log, log_n = {}, {}
-            episode = merge_episode_infos([(infos[t][0], infos[t][1]) for infos, _, _ in replies])
-            for infos, _, _ in replies:
-                lg = infos[t][2]
-                for name, v in lg.items():  # "max_level/*" keeps the max, the rest average
-                    if name.startswith("max_"):
-                        log[name] = max(log.get(name, -np.inf), v)
-                        log_n[name] = 1
-                    else:
-                        log[name] = log.get(name, 0.0) + v
-                        log_n[name] = log_n.get(name, 0) + 1
-            steps.append({"episode": episode,
-                          "log": {k: v / log_n[k] for k, v in log.items()}})
+            steps.append({
+                "episode": merge_episode_infos([(infos[t][0], infos[t][1])
+                                                for infos, _, _ in replies]),
+                "log": merge_logs([infos[t][2] for infos, _, _ in replies])})
         return steps, replies[0][1]
 
     def chunk(self, key: str) -> np.ndarray:
