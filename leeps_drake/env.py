@@ -385,12 +385,12 @@ class LeepsEnv:
         info["success"] = float(np.mean(success))
         info["traversed"] = float(np.mean(frac))
         info["length_s"] = float(np.mean(self.t[ended]))
-        for k, reason in enumerate(END_REASONS):  # how the episodes ended, as shares
-            info[f"end/{reason}"] = float(np.mean(self.last_end_reason[ended] == k))
+        for k, name in enumerate(END_REASONS):  # how the episodes ended, as shares
+            info[f"end/{name}"] = float(np.mean(reason == k))
         for kind in set(kinds):
             m = np.array([k == kind for k in kinds])
             info[f"success/{kind}"] = float(np.mean(success[m]))
-            info[f"n/success/{kind}"] = int(m.sum())  # its weight (interface.episode_items)
+            info[f"n/success/{kind}"] = int(m.sum())  # its weight (leeps_drake.episode_info)
         for v in self.episode_sums.values():
             v[ended] = 0.0
         return info

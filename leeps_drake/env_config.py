@@ -31,7 +31,9 @@ class RandomizationConfig:
 
     added_mass: list[float] = field(default_factory=lambda: [0.0, 3.0])  # [kg] trunk, EP
     motor_strength: list[float] = field(default_factory=lambda: [0.8, 1.2])  # [-] per joint
-    friction: list[float] = field(default_factory=lambda: [0.6, 1.5])  # [-] combined, < 2
+    # [-] the feet's combined friction against the terrain's (scene.physics.friction): below
+    # twice the terrain's, which Drake's combined 2ab/(a+b) cannot reach
+    friction: list[float] = field(default_factory=lambda: [0.6, 1.5])
     latency_steps: list[int] = field(default_factory=lambda: [0, 1])  # [control steps]
     xy_noise: float = 0.2  # [m] start position, uniform +-
     yaw_noise: float = 0.3  # [rad] start heading, uniform +-
@@ -165,6 +167,11 @@ class EnvConfig:
             raise ValueError(f"robots_per_world must be >= 1, got {self.robots_per_world}")
         if round(self.control_dt / self.scene.physics.time_step, 6) % 1:
             raise ValueError("control_dt must be a multiple of scene.physics.time_step")
+        mu = self.scene.physics.friction
+        lo, hi = self.randomization.friction
+        if not 0.0 < lo <= hi < 2.0 * mu:
+            raise ValueError(f"randomization.friction {self.randomization.friction} must lie in "
+                             f"(0, {2.0 * mu}): twice the terrain's scene.physics.friction {mu}")
         if self.depth_enabled and round(1.0 / (self.depth.update_rate * self.control_dt), 6) % 1:
             raise ValueError("depth.update_rate must divide the policy rate 1/control_dt")
 

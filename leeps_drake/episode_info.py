@@ -1,8 +1,8 @@
 """Merging the episode summaries (infos["episode"]) and logs (infos["log"]) of several envs.
 
 Each figure of a step's infos["episode"] is a mean over the episodes that ended in that step;
-an entry "n/<name>" gives the number of episodes the mean of <name> is over when that is not
-all of them (success/<kind>: that kind's). training/interface.py's BatchedEnv describes the
+an entry "n/<name>" gives the number of episodes the mean of <name> is over (an env gives it
+where that is not all of them, success/<kind>: that kind's; a merged summary for every figure). training/interface.py's BatchedEnv describes the
 contract; this module has no dependencies, so that leeps_drake's vec envs and the training
 runner share it.
 """

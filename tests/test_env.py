@@ -150,6 +150,7 @@ def test_time_out_at_8_s_is_flagged_with_an_episode_summary():
     np.testing.assert_array_equal(env.t, 0.0)  # auto-reset
     assert [END_REASONS[r] for r in env.last_end_reason] == ["time_out"] * 2
     assert ep["end/time_out"] == 1.0 and ep["end/tilt"] == 0.0
+    assert ep["n/success/flat"] == 2  # the weight of success/flat (leeps_drake.episode_info)
 
 
 @pytest.mark.parametrize("where", ["begin_step", "generalized_contact_forces", "finish_step"])
@@ -555,3 +556,14 @@ def test_kind_weights_size_blocks_and_name_known_kinds():
     cfg.curriculum.kind_weights = {"lava": 2.0}
     with pytest.raises(ValueError, match="unknown terrain kind.*lava.*kind_weights"):
         LeepsEnv(cfg)
+
+
+def test_a_friction_range_the_terrain_cannot_give_is_one_clear_error():
+    """The feet's combined friction cannot reach twice the terrain's (2ab/(a+b) < 2b)."""
+    from leeps_drake.config import PhysicsConfig, SceneConfig
+    cfg = small_config()
+    cfg.scene = SceneConfig(physics=PhysicsConfig(friction=0.7))
+    with pytest.raises(ValueError, match=r"randomization.friction \[0.6, 1.5\] must lie in "
+                                         r"\(0, 1.4\)"):
+        cfg.validate()
+

@@ -37,7 +37,7 @@ GAIT_SEED = 123  # env seed, as training/evaluate.py's EVAL_SEED
 
 def fixed_difficulty_env(checkpoint, kind: str, difficulty: float, envs: int, seed: int):
     """A LeepsEnv of `envs` envs on the checkpoint's env config with a fresh tile of one kind
-    and difficulty every episode (as training/evaluate.py's)."""
+    and difficulty every episode (the curriculum settings training/evaluate.py uses too)."""
     from leeps_drake.env import LeepsEnv
     cfg = checkpoint.env_config
     cur = dataclasses.replace(cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,

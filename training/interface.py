@@ -37,8 +37,9 @@ class BatchedEnv(Protocol):
         ended), where the learner bootstraps the value;
       * ``infos["episode"]``: dict name -> float, means over the episodes that ended this step
         (empty when none ended), logged as ``Episode/<name>`` (e.g. per reward term); an entry
-        ``n/<name>`` gives the number of episodes the mean of <name> is over when that is not
-        all of them (success/<kind>: the episodes of that kind; leeps_drake/episode_info.py);
+        ``n/<name>`` gives the number of episodes the mean of <name> is over (an env gives it
+        where that is not all of them: success/<kind>, the episodes of that kind; a merged
+        summary gives it for every figure; leeps_drake/episode_info.py);
       * optionally ``infos["log"]``: dict name -> float, per-step scalars averaged per iteration.
 
     Optional, for PPO's bounds loss (``ppo.bounds_loss_coef``; the runner checks with getattr):
@@ -68,4 +69,3 @@ class BatchedEnv(Protocol):
         """Apply actions (N, num_actions) float32; (obs, rewards (N,) float32, dones (N,) bool,
         infos). For a done env, obs is the first observation of its next episode."""
         ...
-

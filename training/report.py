@@ -5,8 +5,9 @@
 
 Prints samples, learn() wall time (restarts excluded), samples/s, the share of wall time in
 collection (simulation + policy inference in the workers) against the PPO update, and per
-terrain kind: the best and latest trailing mean of the training success rate (episodes that end
-within the success radius of their target, at the env's own curriculum level), the wall time and
+terrain kind: the best and latest trailing mean of the training success rate (episodes that run
+to their time limit and end within the success radius of their target, at the env's own
+curriculum level; before 2026-12-20 a fall next to the target counted too), the wall time and
 samples at which that mean first reached 0.5, 0.8 and 0.9, the mean and highest curriculum
 level, and the mean level over the span's first and last `level_window` iterations (is it
 rising?; at most half the span each).

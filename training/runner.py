@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from leeps_drake.episode_info import episode_items
 from training.checkpoint import (dataclass_from_dict, load_checkpoint, rng_state,
                                  save_checkpoint, seed_everything, set_rng_state)
-from leeps_drake.episode_info import episode_items
 from training.interface import BatchedEnv
 from training.logger import ProgressLogger
 from training.normalizer import ObservationNormalizer
