@@ -153,8 +153,11 @@ def repartition(saved: Sequence[dict], current: Sequence[dict]) -> list[dict]:
     parts' envs of that kind (the j-th such env gets the j-th saved level; envs past the saved
     count get the kind's rounded-down mean, 0 if no saved env had the kind). Each new part
     keeps its own kind layout and random state, so a run resumed on another number of
-    workers keeps its levels but not its exact random stream. ValueError if the kinds or the
-    number of levels differ."""
+    workers keeps its levels but not its exact random stream, as far as the new layout has room:
+    each part rounds its own kind counts and gives every kind at least one env, so with 3 or 4
+    parts a kind's env count can change (56 envs on 4 workers: flat 4 and stepping stones 4
+    instead of 2 and 6), and its levels past the new count are dropped. ValueError if the kinds
+    or the number of levels differ."""
     if not saved or not current:
         raise ValueError("repartition needs saved and current curriculum states")
     kinds, num_levels = list(current[0]["kinds"]), current[0]["num_levels"]
