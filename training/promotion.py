@@ -10,7 +10,10 @@ Runs in DIR, with `training/evaluate.py` (deterministic policy, 8 envs at a time
     eval_TAG_goal32_seed1123   the same on fresh episodes (--seed 1123)
     eval_TAG_tunnel            tunnel at d = 0.333, 0.444, 0.5, 16 episodes
     eval_TAG_parkour           stepping stones, barrier, gap at d = 0.111, 0.222, 16 episodes
-    eval_TAG_grid              the checkpoint's kinds at d = 0, 0.5, 1, 16 episodes
+    eval_TAG_grid              the checkpoint's kinds at d = 0, 0.5, 1, 16 episodes (flat's
+                               three cells are the same 16 episodes, and the d = 0.5 cells of
+                               rough, slope, stairs and the tunnel are episodes of goal32 and
+                               tunnel too: one episode can move two groups)
     gait_TAG                   flat ground, 8 episodes (not a group: printed beside)
 
 each as evaluate.py writes them (.json, .md, _episodes.jsonl). A group whose .json is already
