@@ -98,6 +98,7 @@ env:
     max_roll: 1.0
     max_pitch: 1.5
     min_base_height: 0.08
+    min_base_z: -0.25
     lateral_margin: 1.5
     trunk_contact: true
   curriculum:
