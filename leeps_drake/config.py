@@ -48,6 +48,10 @@ class PhysicsConfig:
         self.validate()
 
     def validate(self):
+        check_number("scene.physics.time_step", self.time_step, low=0.0, low_open=True)
+        check_number("scene.physics.friction", self.friction, low=0.0, low_open=True)
+        check_number("scene.physics.sap_near_rigid_threshold", self.sap_near_rigid_threshold,
+                     low=0.0)
         if self.contact_model not in CONTACT_MODELS:
             raise ValueError(f"unknown contact_model {self.contact_model!r}; known: "
                              f"{', '.join(CONTACT_MODELS)}")
@@ -93,7 +97,7 @@ def load_config(schema: type[T], path=None,
         if not p.is_file():
             raise FileNotFoundError(f"config file {p} does not exist")
         cfg = _load(lambda: yaml_load_typed(schema=schema, filename=str(p), defaults=cfg),
-                    str(p))
+                    str(p), schema, lambda: p.read_text())
     return override_config(cfg, overrides)
 
 
@@ -102,7 +106,7 @@ def override_config(cfg: T, overrides=None, where: str = "--set overrides") -> T
     validated. `where` names the string's origin in the error message."""
     if overrides:
         cfg = _load(lambda: yaml_load_typed(schema=type(cfg), data=overrides, defaults=cfg),
-                    where)
+                    where, type(cfg), lambda: overrides)
     validate(cfg)
     return cfg
 
@@ -118,12 +122,100 @@ def validate(cfg) -> None:
         cfg.validate()
 
 
-def _load(fn, where: str):
+def check(ok: bool, message: str) -> None:
+    """Raises ValueError(message) unless ok (config validation: one line naming the field)."""
+    if not ok:
+        raise ValueError(message)
+
+
+def check_number(name: str, value, *, low: float | None = None, high: float | None = None,
+                 low_open: bool = False, integer: bool = False) -> None:
+    """`value` is a finite number (an integer if `integer`) in [low, high] ((low, high] if
+    low_open); otherwise ValueError naming `name` and the bound."""
     try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    ok = v == v and abs(v) != float("inf") and (not integer or v == int(v))
+    if ok and low is not None:
+        ok = v > low if low_open else v >= low
+    if ok and high is not None:
+        ok = v <= high
+    if not ok:
+        kind = "an integer" if integer else "finite"
+        lo = "" if low is None else f" {'>' if low_open else '>='} {low}"
+        hi = "" if high is None else f"{' and' if lo else ''} <= {high}"
+        raise ValueError(f"{name} must be {kind}{lo}{hi}, got {value!r}")
+
+
+def check_interval(name: str, values, *, low: float | None = None, low_open: bool = False,
+                   integer: bool = False) -> None:
+    """`values` is [lo, hi] with lo <= hi, both as check_number asks."""
+    if not isinstance(values, (list, tuple)) or len(values) != 2:
+        raise ValueError(f"{name} must be a [low, high] pair, got {values!r}")
+    for v in values:
+        check_number(name, v, low=low, low_open=low_open, integer=integer)
+    check(values[0] <= values[1], f"{name} must have low <= high, got {list(values)}")
+
+
+def _load(fn, where: str, schema, text):
+    """fn() (pydrake's typed load), after a check of the YAML `text()` against `schema`'s field
+    types: pydrake names no field for a value of the wrong type, and reads a string where a list
+    goes as a list of its characters."""
+    try:
+        misfit = _misfit(schema, yaml.safe_load(text()), "")
+        if misfit:
+            raise ValueError(misfit)
         return fn()
     except (RuntimeError, ValueError, TypeError, KeyError, AssertionError, yaml.YAMLError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        mark = getattr(e, "problem_mark", None)
+        if isinstance(e, yaml.MarkedYAMLError) and mark is not None:
+            msg = f"{e.problem} at line {mark.line + 1}, column {mark.column + 1}"
         raise ValueError(f"bad config in {where}: {msg}") from None
+
+
+def _misfit(schema, data, prefix: str) -> str | None:
+    """'<field>: expected <type>, got <value>' for the first value in `data` (parsed YAML) that
+    does not fit its field of dataclass `schema`; None if none is found."""
+    import typing
+    if not (dataclasses.is_dataclass(schema) and isinstance(data, dict)):
+        return None
+    hints = typing.get_type_hints(schema)
+    for key, value in data.items():
+        hint, name = hints.get(key), f"{prefix}{key}"
+        if hint is None:
+            continue
+        if dataclasses.is_dataclass(hint):
+            found = (_misfit(hint, value, f"{name}.") if isinstance(value, dict)
+                     else f"{name}: expected a mapping, got {value!r}")
+        else:
+            found = _misfit_value(name, hint, value)
+        if found:
+            return found
+    return None
+
+
+def _misfit_value(name: str, hint, value) -> str | None:
+    import typing
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is list:
+        if not isinstance(value, list):
+            return f"{name}: expected a list, got {value!r}"
+        return next((m for v in value if (m := _misfit_value(name, args[0], v))), None) \
+            if args else None
+    if origin is dict:
+        if not isinstance(value, dict):
+            return f"{name}: expected a mapping, got {value!r}"
+        return next((m for k, v in value.items()
+                     if (m := _misfit_value(f"{name}.{k}", args[1], v))), None) if args else None
+    if hint is float and not (isinstance(value, (int, float)) and not isinstance(value, bool)):
+        return f"{name}: expected a number, got {value!r}"
+    if hint is int and not (isinstance(value, int) and not isinstance(value, bool)):
+        return f"{name}: expected an integer, got {value!r}"
+    if hint is str and not isinstance(value, str):
+        return f"{name}: expected a string, got {value!r}"
+    return None
 
 
 def dump_config(cfg) -> str:

@@ -3,7 +3,8 @@
 
 `LeepsEnv(config).reset()` -> obs dict; `.step(actions (N, 12))` -> (obs, rewards, dones,
 infos), auto-resetting finished envs (training/interface.py's BatchedEnv). Observation groups
-(layouts in observations.py): proprio, priv, scan, apex, factors, history. The returned arrays
+(layouts in observations.py): proprio, priv, scan, apex, factors, history, and depth when
+config.depth_enabled (systems/depth_camera.py). The returned arrays
 are reused every step: copy what you keep.
 
 Each step's infos["episode"] summarizes the episodes that ended: per reward term (rew_*),
@@ -105,6 +106,9 @@ class LeepsEnv:
         self.ceiling_maps = np.zeros((n, g.nx, g.ny), f32)
         self.edge_maps = np.zeros((n, g.nx, g.ny), bool)
         self.tiles = [None] * n
+        # How each env's tile was made, (kind, difficulty, the RNG state make_tile started
+        # from), so that state_dict can hold tiles as a few numbers and load_state_dict remake them.
+        self._tile_source: list[tuple | None] = [None] * n
         self._episodes_on_tile = np.zeros(n, int)
         self._tile_level = np.full(n, -1)
         # Outcome of each env's last finished episode (evaluation reads these).
@@ -245,6 +249,98 @@ class LeepsEnv:
         tm["obs_rew"] += (t4 - t3) + (t6 - t5)
         tm["reset"] += t5 - t4
         return self.obs, rewards.astype(np.float32), done, infos
+
+    # --- exact resume ------------------------------------------------------------------------
+    # What a step reads and no reset rewrites in full, besides the worlds, the tiles and the RNGs.
+    _STATE_ARRAYS = ("_episodes_on_tile", "_tile_level", "last_success", "last_traversed",
+                     "last_distance", "last_end_reason", "last_end_state", "added_mass",
+                     "motor_strength", "friction", "latency", "_action_buf", "t", "_qv",
+                     "_q_start", "_qv_start", "_tau_contact", "goal", "start_xy", "last_action",
+                     "foot_force", "body_contact", "foot_pos", "contact_time", "air_time",
+                     "_steps")
+    _STATE_COUNTERS = ("exact_contact_reads", "solver_failures", "world_failures",
+                       "broken_episodes")
+
+    def state_dict(self) -> dict:
+        """Everything the envs step on from (interface.BatchedEnv's optional exact resume): an
+        env built from the same config and env ids that loads it steps bitwise as this one
+        would. Tiles are kept as how they were made, not as boxes; every array is a copy."""
+        if any(src is None for src in self._tile_source):
+            raise RuntimeError("LeepsEnv.state_dict before the first reset")
+        return {
+            "env_ids": self.env_ids.copy(), "rng": self.rng.bit_generator.state,
+            "curriculum": self.curriculum.state_dict(),
+            "arrays": {k: getattr(self, k).copy() for k in self._STATE_ARRAYS},
+            "counters": {k: int(getattr(self, k)) for k in self._STATE_COUNTERS},
+            "episode_sums": {k: v.copy() for k, v in self.episode_sums.items()},
+            "obs": {k: v.copy() for k, v in self.obs.items()},
+            "depth_buf": self._depth_buf.copy() if self.cfg.depth_enabled else None,
+            "tiles": [{"kind": kind, "difficulty": d, "rng": rng_state}
+                      for kind, d, rng_state in self._tile_source],
+            "pools": [[w.pool_size(k) for k in range(w.num_robots)] for w in self.worlds],
+            "layouts": [self.worlds[w].pool_layout(k, self.tiles[i])
+                        for i, (w, k) in enumerate(zip(self._world, self._robot))],
+            "worlds": [w.physics_state() for w in self.worlds]}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Takes a state_dict of envs built alike (same env ids, layouts and sizes); a
+        ValueError names what does not fit, before anything is changed."""
+        self._check_state(state)
+        self.rng.bit_generator.state = state["rng"]
+        self.curriculum.load_state_dict(state["curriculum"])
+        for k, v in state["arrays"].items():
+            np.copyto(getattr(self, k), v)  # in place: views (q_full, v_full) stay valid
+        for k, v in state["counters"].items():
+            setattr(self, k, int(v))
+        for k, v in state["episode_sums"].items():
+            np.copyto(self.episode_sums[k], v)
+        depth = self.cfg.depth if self.cfg.depth_enabled else None
+        for w, sizes in enumerate(state["pools"]):  # a world whose pools grew is built so again
+            if [self.worlds[w].pool_size(k) for k in range(self.worlds[w].num_robots)] != sizes:
+                self.worlds[w] = EnvWorld(self.cfg.scene, list(sizes), depth)
+                for i in range(self._spans[w].start, self._spans[w].stop):
+                    self.instances[i] = self.worlds[w].robot(self._robot[i])
+        for i, (src, layout) in enumerate(zip(state["tiles"], state["layouts"])):
+            rng = np.random.default_rng()
+            rng.bit_generator.state = src["rng"]
+            tile = make_tile(src["kind"], src["difficulty"], rng)
+            world, k = self.worlds[self._world[i]], self._robot[i]
+            world.restore_pool(k, tile, layout)
+            world.set_dynamics(k, added_mass=self.added_mass[i],
+                               motor_strength=self.motor_strength[i], friction=self.friction[i])
+            self.tiles[i] = tile
+            self._tile_source[i] = (src["kind"], float(src["difficulty"]), src["rng"])
+            self._place_maps(i, tile)
+        for world, ws in zip(self.worlds, state["worlds"]):
+            world.load_physics_state(ws)
+        for k, v in state["obs"].items():
+            np.copyto(self.obs[k], v)
+        if self.cfg.depth_enabled:
+            np.copyto(self._depth_buf, state["depth_buf"])
+        self._base()  # the kinematics the next step's contacts and observations reuse
+
+    def _check_state(self, state: dict) -> None:
+        ids = np.asarray(state.get("env_ids", []))
+        if not np.array_equal(ids, self.env_ids):
+            raise ValueError(f"the saved env state is of env ids {ids.tolist()}; these envs are "
+                             f"{self.env_ids.tolist()}")
+        mine = {f"arrays/{k}": getattr(self, k) for k in self._STATE_ARRAYS}
+        mine.update({f"obs/{k}": v for k, v in self.obs.items()})
+        mine.update({f"episode_sums/{k}": v for k, v in self.episode_sums.items()})
+        saved = {f"arrays/{k}": v for k, v in state["arrays"].items()}
+        saved.update({f"obs/{k}": v for k, v in state["obs"].items()})
+        saved.update({f"episode_sums/{k}": v for k, v in state["episode_sums"].items()})
+        if set(mine) != set(saved):
+            raise ValueError(f"the saved env state holds {sorted(set(saved) ^ set(mine))} that "
+                             f"these envs do not (or the reverse): another config")
+        bad = [k for k, v in saved.items() if np.shape(v) != mine[k].shape]
+        if bad:
+            raise ValueError(f"the saved env state's {', '.join(bad)} have other shapes than "
+                             f"these envs': another config")
+        if len(state["pools"]) != len(self.worlds) or any(
+                len(p) != w.num_robots for p, w in zip(state["pools"], self.worlds)):
+            raise ValueError("the saved env state has another split into Drake worlds "
+                             "(robots_per_world)")
 
     # --- internals ---------------------------------------------------------------------------
     def _read_contacts(self, failed: np.ndarray) -> None:
@@ -449,6 +545,7 @@ class LeepsEnv:
             if refresh:
                 difficulty = (cfg.curriculum.eval_difficulty if cfg.curriculum.eval_difficulty >= 0
                               else self.curriculum.tile_difficulty(i))
+                self._tile_source[i] = (kind, float(difficulty), rng.bit_generator.state)
                 tile = make_tile(kind, difficulty, rng)
                 if tile.num_boxes > inst.pool_size:
                     inst = self._grow_pool(i, tile.num_boxes)

@@ -6,7 +6,7 @@ unit. Loaded with leeps_drake.config.load_config; validate() runs after loading.
 from dataclasses import dataclass, field
 
 from leeps_drake import rewards as rew
-from leeps_drake.config import SceneConfig
+from leeps_drake.config import SceneConfig, check, check_interval, check_number
 from leeps_drake.systems.depth_camera import DepthCameraConfig
 from leeps_drake.systems.scan_dots import ScanDotConfig
 from leeps_drake.terrain.generators import GENERATORS
@@ -39,6 +39,15 @@ class RandomizationConfig:
     yaw_noise: float = 0.3  # [rad] start heading, uniform +-
     joint_noise: float = 0.1  # [rad] start joint angles, uniform +-
 
+    def validate(self):
+        check_interval("randomization.added_mass", self.added_mass)
+        check_interval("randomization.motor_strength", self.motor_strength, low=0.0,
+                       low_open=True)
+        check_interval("randomization.friction", self.friction, low=0.0, low_open=True)
+        check_interval("randomization.latency_steps", self.latency_steps, low=0, integer=True)
+        for name in ("xy_noise", "yaw_noise", "joint_noise"):
+            check_number(f"randomization.{name}", getattr(self, name), low=0.0)
+
 
 @dataclass
 class TerminationConfig:
@@ -57,6 +66,12 @@ class TerminationConfig:
     # A trunk touching the terrain ends the episode (legged_gym). False: it does not (EP, whose
     # climbs brush the trunk over a barrier's edge); the trunk_collision reward term prices it.
     trunk_contact: bool = True
+
+    def validate(self):
+        for name in ("max_roll", "max_pitch", "lateral_margin"):
+            check_number(f"termination.{name}", getattr(self, name), low=0.0, low_open=True)
+        for name in ("min_base_height", "min_base_z"):
+            check_number(f"termination.{name}", getattr(self, name))
 
 
 @dataclass
@@ -87,6 +102,14 @@ class CurriculumConfig:
                              f"known: {', '.join(GENERATORS)}")
         if not self.kinds:
             raise ValueError("curriculum.kinds is empty")
+        check_number("curriculum.num_levels", self.num_levels, low=1, integer=True)
+        check_number("curriculum.max_init_level", self.max_init_level, low=0,
+                     high=self.num_levels - 1, integer=True)
+        check_number("curriculum.tile_refresh_episodes", self.tile_refresh_episodes, low=1,
+                     integer=True)
+        check(self.eval_difficulty < 0 or self.eval_difficulty <= 1.0,
+              f"curriculum.eval_difficulty must be < 0 (the curriculum) or in [0, 1], got "
+              f"{self.eval_difficulty!r}")
         if not 0.0 <= float(self.level_jitter) < float("inf"):
             raise ValueError(f"curriculum.level_jitter must be finite and >= 0, got "
                              f"{self.level_jitter!r}")
@@ -157,6 +180,16 @@ class EnvConfig:
     def validate(self):
         rew.check_weights(self.rewards)
         self.curriculum.validate()
+        self.randomization.validate()
+        self.termination.validate()
+        check_number("num_envs", self.num_envs, low=1, integer=True)
+        check_number("control_dt", self.control_dt, low=0.0, low_open=True)
+        check_number("episode_length", self.episode_length, low=0.0, low_open=True)
+        check_number("task_start", self.task_start, low=0.0)
+        check_number("success_radius", self.success_radius, low=0.0, low_open=True)
+        check_number("history_length", self.history_length, low=1, integer=True)
+        check_number("terrain_pool_size", self.terrain_pool_size, low=0, integer=True)
+        check_number("contact_tolerance", self.contact_tolerance, low=0.0)
         d = self.target_distance
         if d != 0.0 and not self.success_radius < d < float("inf"):
             raise ValueError(f"target_distance must be 0 (the tile's own target) or finite and "

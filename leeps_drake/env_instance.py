@@ -269,6 +269,43 @@ class EnvWorld:
             self._reshape(k, j, self._parked(k, j))
             held[j] = None
 
+    def pool_layout(self, k: int, tile: Tile) -> np.ndarray:
+        """(pool size,) which of `tile`'s boxes each of robot k's pool slots holds (-1: parked),
+        after set_tile(k, tile); restore_pool rebuilds that layout in another world."""
+        free: dict[bytes, list[int]] = {}
+        for i, key in enumerate(box_keys(tile)):
+            free.setdefault(key, []).append(i)
+        return np.array([-1 if key is None else free[key].pop() for key in self._slot_keys[k]],
+                        dtype=np.int64)
+
+    def restore_pool(self, k: int, tile: Tile, layout: np.ndarray) -> None:
+        """Gives robot k's pool `tile` in the slots `layout` (pool_layout) names: the same
+        geometries hold the same boxes, so the contacts come out in the same order."""
+        if len(layout) != len(self._pools[k]):
+            raise ValueError(f"a pool layout of {len(layout)} slots for a pool of "
+                             f"{len(self._pools[k])}")
+        keys = box_keys(tile)
+        for j, i in enumerate(int(i) for i in layout):
+            if i < 0:
+                self._reshape(k, j, self._parked(k, j))
+                self._slot_keys[k][j] = None
+            else:
+                self._reshape(k, j, box_hull(tile.box_centers[i] + self.offsets[k],
+                                             tile.box_sizes[i], tile.box_rotations[i]))
+                self._slot_keys[k][j] = keys[i]
+
+    def physics_state(self) -> dict:
+        """The plant's [q; v] (every robot, plant order) and the step counters: with the tiles
+        (restore_pool) and dynamics (set_dynamics), all a world steps on from."""
+        return {"qv": np.array(self.plant.GetPositionsAndVelocities(self.plant_context)),
+                "steps_taken": self._steps_taken, "physics_steps": self._physics_steps}
+
+    def load_physics_state(self, state: dict) -> None:
+        self.plant.SetPositionsAndVelocities(self.plant_context, state["qv"])
+        self._steps_taken = int(state["steps_taken"])
+        self._physics_steps = int(state["physics_steps"])
+        self.context.SetTime(self._steps_taken * self._time_step)
+
     def _reshape(self, k: int, j: int, shape: Convex) -> None:
         self.scene_graph.ChangeShape(self.sg_context, self._source, self._pools[k][j], shape)
         if self._visual_pools[k]:

@@ -12,14 +12,16 @@ Proprioception x_t (PROPRIO_LAYOUT, 46 values): what the real A1 measures, plus 
 Privileged state x^p_t (PRIV_LAYOUT, 9 values):
     lin_vel_b      3   base linear velocity in the base frame [m/s] * 2
     foot_contact   4   1 if the foot carries > 1 N, else 0 (FL FR RL RR)
-    base_height    1   base z - ground under the base [m]
+    base_height    1   base z - ground under the base [m], clipped to the terrain scan's range
+                       (scan.terrain_min/max about scan.terrain_offset: as a scan dot there)
     goal_dz        1   target z - base z [m]
 Environment factors e_t (FACTOR_LAYOUT, 15 values):
     added_mass     1   trunk mass offset [kg] / 3
     motor_strength 12  PD gain scale - 1, policy order
     friction       1   combined Coulomb friction - 1
     latency        1   action delay [control steps]
-All observation values are clipped to +-OBS_CLIP.
+Proprioception and privileged state are clipped to +-OBS_CLIP; the factors are bounded by
+their randomization ranges; the scan groups by their ScanDotConfig clips (systems/scan_dots.py).
 """
 from __future__ import annotations
 

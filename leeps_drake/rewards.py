@@ -253,6 +253,11 @@ def check_weights(weights: dict[str, float]) -> None:
     if unknown:
         raise ValueError(f"unknown reward term(s) {', '.join(unknown)}; known: "
                          f"{', '.join(sorted(REWARDS))}")
+    bad = [k for k, w in weights.items() if not isinstance(w, (int, float)) or w != w
+           or abs(w) == float("inf")]
+    if bad:
+        raise ValueError(f"reward weight(s) must be finite numbers (0 = off): "
+                         f"{', '.join(f'{k}: {weights[k]!r}' for k in bad)}")
 
 
 def compute_rewards(weights: dict[str, float], s: StepData, dt: float,

@@ -51,11 +51,28 @@ class SerialVecEnv(LeepsEnv):
             states = repartition(states, self.curriculum_state())
         self.curriculum.load_state_dict(states[0])
 
+    def state_dict(self) -> dict:
+        """The exact state (LeepsEnv.state_dict) as one part, as a worker pool gives one per
+        worker."""
+        return {"parts": [super().state_dict()]}
+
+    def load_state_dict(self, state: dict) -> None:
+        check_parts(state, 1)
+        super().load_state_dict(state["parts"][0])
+
     def timing_totals(self) -> dict[str, float]:
         return dict(self.timing)
 
     def close(self) -> None:
         pass
+
+
+def check_parts(state: dict, workers: int) -> None:
+    """A ValueError unless `state` holds one env state per worker."""
+    n = len(state.get("parts", ()))
+    if n != workers:
+        raise ValueError(f"the saved env state is of {n} worker process(es); this run has "
+                         f"{workers}")
 
 
 class SharedArrays:
@@ -80,7 +97,8 @@ def _buffer_specs(n: int, obs_sizes: dict[str, int]) -> dict:
 
 
 def serve_common(cmd: str, payload, env, conn) -> None:
-    """Answers the commands every worker kind understands (curriculum state, timing)."""
+    """Answers the commands every worker kind understands (curriculum state, the env's exact
+    state, timing); each kind loads an exact state itself ("load_state")."""
     if cmd == "curriculum":
         conn.send(env.curriculum.state_dict())
     elif cmd == "load_curriculum":
@@ -89,6 +107,8 @@ def serve_common(cmd: str, payload, env, conn) -> None:
             conn.send(None)
         except ValueError as e:  # the learner decides; the worker stays up
             conn.send(str(e))
+    elif cmd == "state":
+        conn.send(env.state_dict())
     elif cmd == "timing":
         conn.send(dict(getattr(env, "timing", {}),
                        solver_failures=getattr(env, "solver_failures", 0)))
@@ -119,6 +139,14 @@ def _worker(conn, config: EnvConfig, env_ids, shm_name: str, obs_sizes, lo: int,
             elif cmd == "reset":
                 publish(env.reset())
                 conn.send(None)
+            elif cmd == "load_state":
+                try:
+                    env.load_state_dict(payload)
+                except ValueError as e:  # the learner decides; the worker stays up
+                    conn.send(str(e))
+                    continue
+                publish(env.obs)
+                conn.send(None)
             elif cmd == "close":
                 break
             else:
@@ -130,15 +158,38 @@ def _worker(conn, config: EnvConfig, env_ids, shm_name: str, obs_sizes, lo: int,
 
 class WorkerPool:
     """Pipes to worker processes that answer (command, payload) messages; the commands every
-    worker kind understands: "curriculum", "load_curriculum", "close"."""
+    worker kind understands: "curriculum", "load_curriculum", "state", "load_state", "close"."""
 
     _conns: list
     _procs: list
 
     def _broadcast(self, cmd, payload=None):
-        for c in self._conns:
-            c.send((cmd, payload))
-        return [c.recv() for c in self._conns]
+        self._send_each([(cmd, payload)] * len(self._conns))
+        return self._replies()
+
+    def _send_each(self, messages) -> None:
+        """messages[k] to worker k; a worker that died is a RuntimeError saying which."""
+        for k, (c, m) in enumerate(zip(self._conns, messages)):
+            try:
+                c.send(m)
+            except (BrokenPipeError, ConnectionResetError):
+                self._died(k)
+
+    def _died(self, k: int):
+        self._procs[k].join(timeout=5)
+        raise RuntimeError(f"env worker process {k} exited (exit code {self._procs[k].exitcode}"
+                           f"; its error is above)") from None
+
+    def _replies(self) -> list:
+        """One reply per worker; a worker that died (its traceback is on stderr above) is a
+        RuntimeError that says which, not a bare EOFError."""
+        out = []
+        for k, c in enumerate(self._conns):
+            try:
+                out.append(c.recv())
+            except (EOFError, ConnectionResetError):
+                self._died(k)
+        return out
 
     def curriculum_state(self) -> list[dict]:
         return self._broadcast("curriculum")
@@ -148,9 +199,20 @@ class WorkerPool:
         dealt over these workers by kind (terrain.curriculum.repartition)."""
         if len(states) != len(self._conns):
             states = repartition(states, self.curriculum_state())
-        for c, s in zip(self._conns, states):
-            c.send(("load_curriculum", s))
-        errors = [e for e in (c.recv() for c in self._conns) if e is not None]
+        self._send_each([("load_curriculum", s) for s in states])
+        errors = [e for e in self._replies() if e is not None]
+        if errors:
+            raise ValueError(errors[0])
+
+    def state_dict(self) -> dict:
+        """Every worker's exact env state (LeepsEnv.state_dict; a chunked worker adds its own)."""
+        return {"parts": self._broadcast("state")}
+
+    def load_state_dict(self, state: dict) -> None:
+        """One part per worker, each checked by its worker; a ValueError if any does not fit."""
+        check_parts(state, len(self._conns))
+        self._send_each([("load_state", s) for s in state["parts"]])
+        errors = [e for e in self._replies() if e is not None]
         if errors:
             raise ValueError(errors[0])
 

@@ -500,6 +500,21 @@ def test_repartition_deals_saved_levels_by_kind_over_other_parts():
     ("scene: {physics: {time_stepp: 0.01}}", "time_stepp"),
     ("scene: {physics: {contact_model: soft}}", "contact_model 'soft'"),
     ("rewards: {stall: -1.0", "--set overrides"),  # malformed YAML
+    ("rewards: {task: .nan}", "task: nan"),
+    ("num_envs: 0", "num_envs must be an integer >= 1"),
+    ("history_length: 0", "history_length"),
+    ("control_dt: -0.02", "control_dt must be finite > 0.0"),
+    ("randomization: {latency_steps: [3, 1]}", "randomization.latency_steps must have low"),
+    ("randomization: {latency_steps: [-2, -1]}", "randomization.latency_steps"),
+    ("randomization: {latency_steps: [1]}", "[low, high] pair"),
+    ("randomization: {motor_strength: [-1.0, -0.5]}", "randomization.motor_strength"),
+    ("randomization: {added_mass: [3.0, 0.0]}", "randomization.added_mass"),
+    ("randomization: {xy_noise: -0.5}", "randomization.xy_noise"),
+    ("curriculum: {eval_difficulty: 2.0}", "curriculum.eval_difficulty"),
+    ("curriculum: {max_init_level: 10}", "curriculum.max_init_level"),
+    ("termination: {max_roll: 0.0}", "termination.max_roll"),
+    ("scene: {physics: {time_step: 0.0}}", "scene.physics.time_step"),
+    ("scene: {physics: {friction: -1.0}}", "scene.physics.friction"),
 ])
 def test_bad_config_fails_with_one_clear_line(overrides, culprit):
     with pytest.raises(ValueError) as e:
@@ -567,3 +582,77 @@ def test_a_friction_range_the_terrain_cannot_give_is_one_clear_error():
                                          r"\(0, 1.4\)"):
         cfg.validate()
 
+
+
+def test_exact_state_steps_on_bitwise_in_a_fresh_env_and_refuses_other_envs():
+    """A state_dict taken mid-episode (short episodes, a new tile each: 3 kinds over 3 worlds,
+    through a checkpoint's encoding) loads into a fresh env, which then steps bitwise as the
+    original does over the episodes, resets, new tiles and level changes that follow; an env
+    with other ids or another layout refuses it in one line, unchanged."""
+    import io
+
+    import torch
+
+    from training.checkpoint import _decode, _encode
+    cfg = dataclasses.replace(small_config(num_envs=5, kinds=("rough", "stairs", "gap")),
+                              robots_per_world=2, episode_length=0.6, task_start=0.3)
+    cfg.curriculum.tile_refresh_episodes = 1
+    acts = np.random.default_rng(0).uniform(-1, 1, (100, 5, 12))
+    a = LeepsEnv(cfg)
+    a.reset()
+    for t in range(40):
+        a.step(acts[t])
+    buf = io.BytesIO()
+    torch.save(_encode(a.state_dict()), buf)
+    buf.seek(0)
+    state = _decode(torch.load(buf, weights_only=True))
+    b = LeepsEnv(cfg)
+    b.load_state_dict(state)
+    ended = 0
+    for t in range(40, 100):
+        oa, ra, da, _ = a.step(acts[t])
+        ob, rb, db, _ = b.step(acts[t])
+        for k in oa:
+            np.testing.assert_array_equal(oa[k], ob[k], err_msg=f"{k} at step {t}")
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(da, db)
+        ended += int(da.sum())
+    assert ended >= 5
+    np.testing.assert_array_equal(a.curriculum.levels, b.curriculum.levels)
+    other = LeepsEnv(cfg, env_ids=np.arange(5, 10))
+    with pytest.raises(ValueError, match="env ids"):
+        other.load_state_dict(state)
+    longer = LeepsEnv(dataclasses.replace(cfg, history_length=5))
+    with pytest.raises(ValueError, match="other shapes"):
+        longer.load_state_dict(state)
+    assert longer.tiles == [None] * 5  # refused before anything was changed
+
+
+def test_lockstep_workers_hand_over_their_exact_states():
+    """ProcessVecEnv's state (one part per worker) loads into new workers, which then step
+    bitwise as the old ones; a serial env refuses a 2-worker state in one line."""
+    cfg = dataclasses.replace(small_config(num_envs=2, kinds=("rough",)), episode_length=0.3,
+                              task_start=0.1)
+    acts = np.random.default_rng(1).uniform(-1, 1, (30, 2, 12))
+    a = ProcessVecEnv(cfg, 2)
+    b = ProcessVecEnv(cfg, 2)
+    try:
+        a.reset()
+        for t in range(10):
+            a.step(acts[t])
+        state = a.state_dict()
+        b.load_state_dict(state)
+        for k in a.obs:
+            np.testing.assert_array_equal(a.obs[k], b.obs[k])
+        for t in range(10, 30):
+            oa, ra, da, _ = a.step(acts[t])
+            oa = {k: v.copy() for k, v in oa.items()}
+            ob, rb, db, _ = b.step(acts[t])
+            for k in oa:
+                np.testing.assert_array_equal(oa[k], ob[k], err_msg=f"{k} at step {t}")
+            np.testing.assert_array_equal(ra, rb)
+    finally:
+        a.close()
+        b.close()
+    with pytest.raises(ValueError, match="of 2 worker process"):
+        SerialVecEnv(cfg).load_state_dict(state)

@@ -516,3 +516,48 @@ def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path):
     with pytest.raises(SystemExit, match="promotion.py: error: no eval_c_goal32.json"):
         promotion.main(["--tag", "c", "--against", "a", "--dir", str(tmp_path),
                         "--compare-only"])
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_resume_is_exact_with_the_drake_env(tmp_path, workers):
+    """2 iterations, resume, 2 more give bitwise the networks and per-iteration rewards of 4
+    straight: the envs' worlds, tiles, episode clocks, RNGs (and a chunked worker's action
+    noise) come back from last.pt. Short episodes and a new tile each, so episodes end, tiles
+    are remade and levels move within the 4 iterations."""
+    import torch
+
+    from training.checkpoint import load_checkpoint
+    over = ("{env: {episode_length: 0.3, task_start: 0.1, curriculum: {tile_refresh_episodes: "
+            "1}}, rollout: chunked}")
+    args = ["--config", str(SMOKE), "--set", over, "--workers", str(workers)]
+    train.main(args + ["--run-dir", str(tmp_path / "straight"), "--iterations", "4"])
+    train.main(args + ["--run-dir", str(tmp_path / "split"), "--iterations", "2"])
+    train.main(["--resume", str(tmp_path / "split"), "--iterations", "4"])
+    a, b = (load_checkpoint(tmp_path / d / "last.pt", "teacher") for d in ("straight", "split"))
+    for key, value in a["model"]["actor_critic"].items():
+        assert torch.equal(value, b["model"]["actor_critic"][key]), key
+    ra, rb = _rows(tmp_path / "straight"), _rows(tmp_path / "split")
+    assert [r["mean_step_reward"] for r in ra] == [r["mean_step_reward"] for r in rb]
+    assert float(ra[-1]["Episode/length_s"]) > 0  # episodes ended
+
+
+@pytest.mark.parametrize("change, culprit", [
+    ("{teacher: {policy: {actor_hidden: [16, 16]}}}", "networks of another shape"),
+    ("{env: {history_length: 5}}", "history"),
+    (None, "not a leeps_drake teacher checkpoint"),  # a torn last.pt
+])
+def test_failed_resume_is_one_line_and_leaves_the_run_as_it_was(smoke_run, tmp_path, change,
+                                                                   culprit):
+    import shutil
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(smoke_run, run_dir)
+    if change is None:
+        data = (run_dir / "last.pt").read_bytes()
+        (run_dir / "last.pt").write_bytes(data[:len(data) // 2])
+    before = {n: (run_dir / n).read_bytes() for n in ("config.yaml", "commands.txt", "last.pt")}
+    args = ["--resume", str(run_dir)] + (["--set", change] if change else [])
+    with pytest.raises(SystemExit) as e:
+        train.main(args)
+    msg = str(e.value)
+    assert msg.startswith("train.py: error:") and culprit in msg and "\n" not in msg, msg
+    assert {n: (run_dir / n).read_bytes() for n in before} == before

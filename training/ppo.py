@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from leeps_drake.config import check, check_number
 from leeps_drake.policies.actor_critic import TeacherActorCritic
 from leeps_drake.policies.adaptation import AdaptationModule
 from leeps_drake.policies.estimator import Estimator
@@ -40,6 +41,15 @@ class RoaConfig:
     adaptation_learning_rate: float = 1e-3  # Adam; EP uses the PPO learning rate
     adaptation_epochs: int = 5
     adaptation_mini_batches: int = 4
+
+    def validate(self):
+        check(isinstance(self.reg_coef_schedule, list) and len(self.reg_coef_schedule) == 4,
+              f"ppo.roa.reg_coef_schedule must be [l0, l1, t_start, t_len], got "
+              f"{self.reg_coef_schedule!r}")
+        for name in ("adaptation_update_every", "adaptation_epochs", "adaptation_mini_batches"):
+            check_number(f"ppo.roa.{name}", getattr(self, name), low=1, integer=True)
+        check_number("ppo.roa.adaptation_learning_rate", self.adaptation_learning_rate,
+                     low=0.0, low_open=True)
 
 
 @dataclass
@@ -83,6 +93,20 @@ class PPOConfig:
     # train_with_estimated_states); PPO evaluates the actor on the same inputs.
     use_estimated_priv: bool = False
     roa: RoaConfig = field(default_factory=RoaConfig)
+
+    def validate(self):
+        for name in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches"):
+            check_number(f"ppo.{name}", getattr(self, name), low=1, integer=True)
+        check_number("ppo.gamma", self.gamma, low=0.0, high=1.0, low_open=True)
+        check_number("ppo.lam", self.lam, low=0.0, high=1.0)
+        check_number("ppo.clip_param", self.clip_param, low=0.0, low_open=True)
+        for name in ("learning_rate", "min_learning_rate", "max_learning_rate", "desired_kl",
+                     "max_grad_norm", "estimator_learning_rate"):
+            check_number(f"ppo.{name}", getattr(self, name), low=0.0, low_open=True)
+        for name in ("value_loss_coef", "entropy_coef", "bounds_loss_coef", "mirror_loss_coef"):
+            check_number(f"ppo.{name}", getattr(self, name), low=0.0)
+        check_number("ppo.mirror_loss_fraction", self.mirror_loss_fraction, low=0.0, high=1.0,
+                     low_open=True)
 
 
 def adaptive_learning_rate(lr: float, kl: float, desired_kl: float, min_lr: float = 1e-5,

@@ -8,7 +8,8 @@ shared memory: normalized observations, actions, log-probs, values, Gaussian mea
 actor-input overrides, rewards (time-out bootstrap included), dones, the raw observations (for
 the normalizer statistics) and the values of the last observation. The learner copies the chunk
 into its RolloutStorage and runs PPO while the workers wait. A Ray or cluster backend implements
-the same `collect` / `curriculum_state` / `load_curriculum_state` / `close` methods.
+the same `collect` / `curriculum_state` / `load_curriculum_state` / `state_dict` /
+`load_state_dict` / `close` methods.
 """
 import multiprocessing as mp
 import time
@@ -120,6 +121,17 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                             np.copyto(obs_np[g], raw[g])
                     a["last_values"][:] = ac.value(obs_t).numpy()
                 conn.send((infos_per_step, sorted(ovr), time.perf_counter() - started))
+            elif cmd == "state":  # the env's, and this worker's action noise
+                conn.send({"env": env.state_dict(), "torch_rng": torch.get_rng_state()})
+            elif cmd == "load_state":
+                try:
+                    env.load_state_dict(payload["env"])
+                except ValueError as e:  # the learner decides; the worker stays up
+                    conn.send(str(e))
+                    continue
+                torch.set_rng_state(payload["torch_rng"])
+                raw = env.obs  # (the arrays env.step returns)
+                conn.send(None)
             elif cmd == "close":
                 break
             else:
@@ -166,9 +178,9 @@ class ChunkedRolloutWorkers(WorkerPool):
         """Runs one chunk on every worker; returns (per-step merged infos, override names).
         Each worker's seconds from the command to its reply are left in `busy_seconds`."""
         arrays = _as_arrays(weights)
-        for c in self._conns:
-            c.send(("collect", (arrays, normalizer_state, iteration, self.T)))
-        replies = [c.recv() for c in self._conns]
+        self._send_each([("collect", (arrays, normalizer_state, iteration, self.T))]
+                        * len(self._conns))
+        replies = self._replies()
         self.busy_seconds = [busy for _, _, busy in replies]
         steps = []
         for t in range(self.T):

@@ -8,7 +8,9 @@ episodes) reaches a new best.
 
 Resuming restores networks, optimizers (and the adapted learning rate), normalizer, iteration,
 RNG states and, when the env has state_dict/load_state_dict, the env and the runner's episode
-bookkeeping: N iterations straight then equal N/2, resume, N/2 (bitwise, single-threaded torch).
+bookkeeping: N iterations straight then equal N/2, resume, N/2 (bitwise, single-threaded torch;
+LeepsEnv, serial or over chunked or lockstep workers, as the toy env). A state that does not fit
+(another num_envs, another split over workers) restarts the episodes, and resume says so.
 """
 from __future__ import annotations
 
@@ -80,6 +82,7 @@ class OnPolicyRunner:
         self.wall_time = 0.0  # [s] over all learn() calls, across resumes
         self.best_reward = -float("inf")
         self._env_started = False
+        self.env_restored = False  # resume loaded the env's exact state
         self._logger: ProgressLogger | None = None
         self._resumed_at: int | None = None  # iteration of the checkpoint resumed from
 
@@ -145,6 +148,7 @@ class OnPolicyRunner:
             weights["adaptation"] = self.adaptation.state_dict()
         norm = self.normalizer.state_dict() if self.normalizer is not None else None
         steps, overrides = env.collect(weights, norm, self.iteration)
+        self._env_started = True  # the workers reset their envs at their first collect
         chunk = {k: torch.from_numpy(env.chunk(k)) for k in (
             "actions", "log_probs", "values", "means", "stds", "rewards", "dones")}
         obs = {g: torch.from_numpy(env.chunk(f"obs/{g}")) for g in self.groups}
@@ -275,7 +279,8 @@ class OnPolicyRunner:
             "best_reward": self.best_reward}
         if callable(getattr(self.env, "state_dict", None)) and self._env_started:
             runner_state["env_state"] = self.env.state_dict()
-            runner_state["obs"] = {g: a.copy() for g, a in self._obs_np.items()}
+            if not hasattr(self.env, "collect"):  # chunked workers keep their own
+                runner_state["obs"] = {g: a.copy() for g, a in self._obs_np.items()}
         return {"kind": "teacher", "model": model, "optimizer": self.ppo.state_dict(),
                 "normalizer": self.normalizer.state_dict() if self.normalizer else None,
                 "iteration": self.iteration, "rng": rng_state(),
@@ -298,17 +303,16 @@ class OnPolicyRunner:
         state = payload["runner_state"]
         # Another num_envs (a config change at resume): episodes restart, counters carry on.
         same_envs = len(state["ep_return"]) == len(self._ep_return)
-        if not same_envs and "env_state" in state and callable(
-                getattr(self.env, "load_state_dict", None)):
-            raise ValueError(f"{path} holds the exact state of {len(state['ep_return'])} envs; "
-                             f"this env has {len(self._ep_return)} (resume with the same "
-                             f"num_envs)")
         model = payload["model"]
-        self.actor_critic.load_state_dict(model["actor_critic"])
-        if self.estimator is not None:
-            self.estimator.load_state_dict(model["estimator"])
-        if self.adaptation is not None:
-            self.adaptation.load_state_dict(model["adaptation"])
+        try:
+            self.actor_critic.load_state_dict(model["actor_critic"])
+            if self.estimator is not None:
+                self.estimator.load_state_dict(model["estimator"])
+            if self.adaptation is not None:
+                self.adaptation.load_state_dict(model["adaptation"])
+        except (RuntimeError, KeyError) as e:  # torch lists every mismatched tensor
+            raise ValueError(f"{path} holds networks of another shape than this config's "
+                             f"({str(e).splitlines()[-1].strip() or type(e).__name__})") from None
         self.ppo.load_state_dict(payload["optimizer"])
         if self.normalizer is not None:
             self.normalizer.load_state_dict(payload["normalizer"])
@@ -321,9 +325,20 @@ class OnPolicyRunner:
         self.total_samples = int(state["total_samples"])
         self.wall_time = float(state["wall_time"])
         self.best_reward = float(state["best_reward"])
+        self.env_restored = False
         if "env_state" in state and callable(getattr(self.env, "load_state_dict", None)):
-            self.env.load_state_dict(state["env_state"])
-            for g, a in state["obs"].items():
+            why = (f"it holds {len(state['ep_return'])} envs, this run {len(self._ep_return)}"
+                   if not same_envs else None)
+            if why is None:
+                try:
+                    self.env.load_state_dict(state["env_state"])
+                    self.env_restored = True
+                except ValueError as e:  # another split over workers, another layout
+                    why = str(e)
+            if why:
+                print(f"resume: the episodes in {path} restart ({why})", flush=True)
+        if self.env_restored:
+            for g, a in state.get("obs", {}).items():
                 np.copyto(self._obs_np[g], a)
             self._env_started = True
         else:  # the env restarts: reset on the next learn()

@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
     sys.path.insert(0, str(REPO))
 
-from leeps_drake.config import dump_config, load_config  # noqa: E402
+from leeps_drake.config import check_number, dump_config, load_config  # noqa: E402
 from leeps_drake.env import EnvConfig  # noqa: E402
 from leeps_drake.malloc import check as check_malloc  # noqa: E402
 from leeps_drake.malloc import describe as describe_malloc  # noqa: E402
@@ -63,6 +63,9 @@ class TrainRunConfig:
     plot_every: int = 500
 
     def validate(self):
+        check_number("iterations", self.iterations, low=0, integer=True)
+        check_number("workers", self.workers, low=1, integer=True)
+        check_number("plot_every", self.plot_every, low=1, integer=True)
         if self.rollout not in ("chunked", "lockstep", "serial"):
             raise ValueError(f"unknown rollout {self.rollout!r}; known: chunked, lockstep, serial")
         check_malloc(self.malloc)
@@ -117,11 +120,7 @@ def main(argv=None):
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"train.py: error: {e}")
     from training.runner import OnPolicyRunner
-    run_dir.mkdir(parents=True, exist_ok=True)
     text = dump_config(cfg)
-    (run_dir / "config.yaml").write_text(text)
-    with open(run_dir / "commands.txt", "a") as f:
-        f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
     try:
         env = make_rollout_env(cfg)
     except (ValueError, FileNotFoundError) as e:  # a loss the env cannot serve, no tcmalloc
@@ -137,12 +136,21 @@ def main(argv=None):
         raise SystemExit(f"train.py: error: {e}")
     try:
         if args.resume is not None:
-            extra = runner.resume(run_dir / "last.pt")
-            if "curriculum" in extra:
+            try:
+                extra = runner.resume(run_dir / "last.pt")
+            except (ValueError, FileNotFoundError) as e:  # another layout, a torn file
+                raise SystemExit(f"train.py: error: cannot resume {run_dir}: {e}")
+            if "curriculum" in extra and not runner.env_restored:
                 try:
                     env.load_curriculum_state(extra["curriculum"])
                 except ValueError as e:  # kinds or levels changed in the config
                     print(f"train.py: warning: curriculum levels restart: {e}", flush=True)
+        # Only a run that starts or resumes records its config and command: a failed resume
+        # leaves the run directory as it was.
+        run_dir.mkdir(parents=True, exist_ok=True)
+        _write_atomically(run_dir / "config.yaml", text)
+        with open(run_dir / "commands.txt", "a") as f:
+            f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
         # SIGTERM (kill PID) ends the run after the current iteration, with last.pt written.
         signal.signal(signal.SIGTERM, lambda *_: runner.request_stop())
         while runner.iteration < cfg.iterations and not runner.stop_requested:
@@ -153,6 +161,12 @@ def main(argv=None):
                   f"{run_dir}", flush=True)
     finally:
         env.close()
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def make_rollout_env(cfg: TrainRunConfig, env_factory=None):

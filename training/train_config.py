@@ -3,6 +3,7 @@ next to their modules). A run's resolved config is embedded in every checkpoint.
 
 from dataclasses import dataclass, field
 
+from leeps_drake.config import check_number
 from leeps_drake.policies.actor_critic import PolicyConfig
 from leeps_drake.policies.adaptation import AdaptationConfig
 from leeps_drake.policies.estimator import EstimatorConfig
@@ -28,6 +29,14 @@ class RunnerConfig:
     # fastest and goes back to torch_threads after each update. Empty: torch_threads throughout.
     # More than one choice makes the run timing-dependent (not bit-reproducible on resume).
     update_threads: list[int] = field(default_factory=list)
+
+    def validate(self):
+        check_number("runner.save_every", self.save_every, low=1, integer=True)
+        check_number("runner.reward_window", self.reward_window, low=1, integer=True)
+        check_number("runner.normalizer_clip", self.normalizer_clip, low=0.0, low_open=True)
+        check_number("runner.torch_threads", self.torch_threads, low=0, integer=True)
+        for t in self.update_threads:
+            check_number("runner.update_threads", t, low=1, integer=True)
 
 
 @dataclass

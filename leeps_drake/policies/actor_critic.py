@@ -19,6 +19,7 @@ import torch
 from torch import nn
 from torch.distributions import Normal
 
+from leeps_drake.config import check_number
 from leeps_drake.policies.encoders import (
     EncoderConfig, GroupEncoder, apex_encoder_config, factor_encoder_config, group_size, mlp,
     scan_encoder_config)
@@ -49,6 +50,13 @@ class PolicyConfig:
     # learnable log-std to it, and PPO raises log_std back to it after every step (so the std
     # moves freely above the floor); 0: no floor (LG/EP).
     min_noise_std: float = 0.0
+
+    def validate(self):
+        for name in ("actor_hidden", "critic_hidden"):
+            for width in getattr(self, name):
+                check_number(f"policy.{name}", width, low=1, integer=True)
+        check_number("policy.init_noise_std", self.init_noise_std, low=0.0, low_open=True)
+        check_number("policy.min_noise_std", self.min_noise_std, low=0.0)
 
 
 class Evaluation(NamedTuple):

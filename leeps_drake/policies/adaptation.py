@@ -42,6 +42,13 @@ class AdaptationModule(nn.Module):
             raise ValueError(f"group {cfg.input_group!r} has {in_size} values, not a multiple "
                              f"of history_length={cfg.history_length}")
         self.frame_size = in_size // cfg.history_length
+        frame = obs_sizes.get("proprio")
+        if cfg.input_group == "history" and frame and in_size % frame == 0 and \
+                self.frame_size != frame:
+            # The env stacks proprio frames: another H would cut its frames apart silently.
+            raise ValueError(f"adaptation.history_length {cfg.history_length} does not match "
+                             f"the env's history of {in_size // frame} proprio frames "
+                             f"(env.history_length)")
         self.latent_size = latent_size
         if cfg.kind == "mlp":
             self.net = mlp(in_size, cfg.mlp_hidden, latent_size, cfg.activation,

@@ -24,6 +24,12 @@ class PdConfig:
     action_scale: float = 0.25  # [rad per action unit]
     action_clip: float = 4.8  # [action units] |a| limit (EP: 1.2 rad / 0.25)
 
+    def validate(self):
+        for name, low in (("kp", 0.0), ("kd", 0.0), ("action_scale", 0.0), ("action_clip", 0.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and low < v < float("inf")):
+                raise ValueError(f"scene.pd.{name} must be finite > {low}, got {v!r}")
+
 
 def joint_targets(actions: np.ndarray, config: PdConfig, default_q: np.ndarray = DEFAULT_Q,
                   out=None) -> np.ndarray:

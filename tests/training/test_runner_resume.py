@@ -114,9 +114,10 @@ class _NoStateToyEnv(ToyPointMassEnv):
     load_state_dict = None
 
 
-def test_resume_with_another_number_of_envs(tmp_path):
+def test_resume_with_another_number_of_envs(tmp_path, capsys):
     """Another num_envs at resume (a config change): the weights and counters carry on and the
-    episodes restart; an env with an exact state of the old count is refused in one line."""
+    episodes restart; an exact env state of the old count is left unloaded, and resume says
+    so in one line."""
     runner = make_runner(tmp_path / "a", env=_NoStateToyEnv(ENV))  # no env_state saved
     runner.learn(2)
     more = dataclasses.replace(ENV, num_envs=12)
@@ -132,10 +133,12 @@ def test_resume_with_another_number_of_envs(tmp_path):
 
     exact = make_runner(tmp_path / "b")
     exact.learn(2)  # the toy env's exact state is in last.pt
-    refused = OnPolicyRunner(ToyPointMassEnv(more), cfg, tmp_path / "b")
-    before = {k: v.clone() for k, v in refused.actor_critic.state_dict().items()}
-    with pytest.raises(ValueError, match="exact state of 8 envs; this env has 12"):
-        refused.resume(tmp_path / "b" / "last.pt")
-    assert refused.iteration == 0  # refused before anything was loaded
-    for key, value in refused.actor_critic.state_dict().items():
-        assert torch.equal(value, before[key])
+    capsys.readouterr()
+    restarted = OnPolicyRunner(ToyPointMassEnv(more), cfg, tmp_path / "b")
+    restarted.resume(tmp_path / "b" / "last.pt")
+    said = capsys.readouterr().out
+    assert "episodes in" in said and "restart (it holds 8 envs, this run 12)" in said
+    assert restarted.iteration == 2 and not restarted.env_restored
+    assert not restarted._ep_return.any()
+    restarted.learn(1)
+    assert restarted.total_samples == exact.total_samples + 12 * 8
