@@ -465,6 +465,7 @@ class LeepsEnv:
         success = (d < self.cfg.success_radius) & (reason == 0)
         frac = np.array([traversed_fraction(self.tiles[i], self.start_xy[i], p[k, :2],
                                             self.goal[i]) for k, i in enumerate(ended)])
+        frac[~np.isfinite(frac)] = 0.0  # a non-finite (broken) state traversed nothing known
         failed = ~time_out[ended]
         kinds = [self.curriculum.kind_of(i) for i in ended]
         if self.cfg.curriculum.eval_difficulty < 0:
@@ -520,7 +521,8 @@ class LeepsEnv:
         self.height_maps[i, t.nx:] = FLOOR_Z
         self.ceiling_maps[i, :t.nx] = np.minimum(tile.ceiling, 1e3)
         self.ceiling_maps[i, t.nx:] = 1e3
-        self.edge_maps[i] = obs_mod.edge_mask(self.height_maps[i])
+        self.edge_maps[i] = obs_mod.edge_mask(self.height_maps[i],
+                                              self.cfg.reward_params.edge_threshold)
 
     def curriculum_log(self) -> dict[str, float]:
         """Mean and highest level per terrain kind, for logging."""
@@ -583,6 +585,8 @@ class LeepsEnv:
             # too-short swing.
             self.air_time[i] = cfg.reward_params.min_swing
             self.foot_force[i] = 0.0
+            for v in self.episode_sums.values():  # (a reset() mid-episode: the Gym wrapper)
+                v[i] = 0.0
         R, p, _, _ = self._base()
         self.foot_pos[ids] = np.einsum("nij,nkj->nki", R[ids], self._foot_b[ids]) + p[ids, None, :]
 

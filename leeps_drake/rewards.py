@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from leeps_drake.config import check_number
 from leeps_drake.observations import clip, norm
 
 REWARDS: dict[str, Callable] = {}
@@ -82,6 +83,20 @@ class RewardParams:
     min_swing: float = 0.15  # [s] shorter swing at touchdown is penalized
     # [-] dof_pos_limits starts this fraction of each joint's range around its middle (LG 0.9)
     soft_dof_pos_limit: float = 0.9
+    # [m] feet_edge: a cell next to a height step above this (along x or y) is an edge. 0.1
+    # sits on the lowest obstacles' own heights (a barrier or a gap's slot step at d = 0: float
+    # rounding decides), and stair risers below it (d < 1/3) are never edges; EP's threshold
+    # comes to 0.075 m. Kept at 0.1 for runs/teacher2, which trained with it.
+    edge_threshold: float = 0.1
+
+    def validate(self):
+        for name in ("stall_speed", "near_goal", "near_goal_exploration", "max_contact_force",
+                     "max_stance", "min_swing", "edge_threshold"):
+            check_number(f"reward_params.{name}", getattr(self, name), low=0.0)
+        check_number("reward_params.exploration_speed_cap", self.exploration_speed_cap,
+                     low=0.0, low_open=True)
+        check_number("reward_params.soft_dof_pos_limit", self.soft_dof_pos_limit, low=0.0,
+                     high=1.0, low_open=True)
 
 
 def soft_joint_limits(lower: np.ndarray, upper: np.ndarray, fraction: float) -> np.ndarray:
@@ -100,7 +115,9 @@ def _far(s: StepData) -> np.ndarray:
 @reward("task")
 def task(s: StepData):
     """Eq. 3: 1/(T - T_task) * 1/(1 + ||x_b - x_b*||) for t > T_task, else 0."""
-    return (s.t > s.task_start) / (s.episode_length - s.task_start) / (1.0 + s.goal_dist)
+    # t accumulates control_dt; the margin keeps a step that lands on T_task (up to rounding)
+    # out of the window at any dt, so that the window holds (T - T_task) / dt steps.
+    return (s.t > s.task_start + 1e-6) / (s.episode_length - s.task_start) / (1.0 + s.goal_dist)
 
 
 @reward("exploration")

@@ -20,11 +20,18 @@ from leeps_drake.episode_info import merge_episode_infos, merge_logs
 from leeps_drake.symmetry import mirror_spec
 from leeps_drake.malloc import preload_for, spawning_with
 from leeps_drake.systems.pd_controller import effective_action_range
-from leeps_drake.terrain.curriculum import repartition
+from leeps_drake.terrain.curriculum import check_kind_coverage, repartition
 
 
 def split_envs(num_envs: int, num_workers: int) -> list[np.ndarray]:
     return [a for a in np.array_split(np.arange(num_envs), num_workers) if len(a)]
+
+
+def check_covered(config: EnvConfig, parts) -> None:
+    """A ValueError if a curriculum kind gets no env when each part (worker) of `parts` (env id
+    arrays) deals its own envs over the kinds."""
+    c = config.curriculum
+    check_kind_coverage(c.kinds, [len(p) for p in parts], c.weights())
 
 
 def leeps_env_factory(config: EnvConfig, num_envs: int, env_ids) -> LeepsEnv:
@@ -41,6 +48,11 @@ def make_vec_env(config: EnvConfig, num_workers: int = 1, malloc: str = "auto"):
 
 class SerialVecEnv(LeepsEnv):
     """All envs in this process."""
+
+    def __init__(self, config: EnvConfig, env_ids=None):
+        config.validate()
+        check_covered(config, [np.arange(config.num_envs)])
+        super().__init__(config, env_ids)
 
     def curriculum_state(self) -> list[dict]:
         return [self.curriculum.state_dict()]
@@ -241,6 +253,7 @@ class ProcessVecEnv(WorkerPool):
         preload_for(malloc)  # a bad name or a missing tcmalloc fails before any allocation
         self.num_envs = config.num_envs
         self.parts = split_envs(config.num_envs, num_workers)
+        check_covered(config, self.parts)
         probe = dataclasses.replace(config, num_envs=1)
         self.obs_sizes = LeepsEnv.observation_sizes(probe)
         self.action_bounds = effective_action_range(config.scene.pd)

@@ -656,3 +656,60 @@ def test_lockstep_workers_hand_over_their_exact_states():
         b.close()
     with pytest.raises(ValueError, match="of 2 worker process"):
         SerialVecEnv(cfg).load_state_dict(state)
+
+
+def test_a_broken_episode_with_a_non_finite_base_logs_finite_summaries(monkeypatch):
+    """A NaN base position: the episode's traversed fraction counts as 0 (its distance stays
+    NaN, as documented), so the logged means stay finite."""
+    env = LeepsEnv(small_config(num_envs=2))
+    env.reset()
+    world = env.worlds[0]
+    read = world.read_state
+
+    def nan_base(out):
+        read(out)
+        out[0, 4:7] = np.nan
+    monkeypatch.setattr(world, "read_state", nan_base)
+    _, _, done, infos = env.step(np.zeros((2, 12)))
+    assert done[0] and END_REASONS[env.last_end_reason[0]] == "broken"
+    assert env.last_traversed[0] == 0.0 and np.isnan(env.last_distance[0])
+    assert all(np.isfinite(v) for v in infos["episode"].values())
+
+
+def test_every_kind_gets_envs_or_the_config_is_refused():
+    """Each worker deals its own envs over the kinds: 4 envs over ten kinds leave six without
+    any, and so do the teacher's weights on 7 workers of 8 envs; SerialVecEnv refuses such a
+    config in one line."""
+    from leeps_drake.terrain.curriculum import kinds_without_envs
+    from leeps_drake.terrain.generators import GENERATORS
+    kinds = [k for k in GENERATORS if k != "course"]
+    assert len(kinds_without_envs(kinds, [4])) == 6
+    assert kinds_without_envs(kinds, [28, 28]) == []
+    cfg = small_config(num_envs=4, kinds=kinds)
+    with pytest.raises(ValueError, match="get no env.*raise num_envs") as e:
+        SerialVecEnv(cfg)
+    assert "\n" not in str(e.value)
+
+
+def test_a_course_target_over_a_pit_moves_to_walkable_ground():
+    from leeps_drake.terrain.curriculum import WALKABLE_Z, course_target
+    from leeps_drake.terrain.generators import make_tile
+    for seed in range(6):
+        tile = make_tile("stepping_stones", 0.5, np.random.default_rng(seed))
+        target = course_target(tile, 3.2)
+        assert target[2] >= WALKABLE_Z
+        x, y, _, yaw = tile.start_xyz_yaw
+        along = (target[0] - x) * np.cos(yaw) + (target[1] - y) * np.sin(yaw)
+        assert abs(along - 3.2) < 0.5
+
+
+def test_reset_mid_episode_starts_the_episode_sums_afresh():
+    """reset() while episodes run (as a Gym wrapper may): the next episode's per-term sums
+    start at 0, not at the interrupted episode's."""
+    env = LeepsEnv(small_config(num_envs=1))
+    env.reset()
+    for _ in range(20):
+        env.step(np.zeros((1, 12)))
+    assert any(v[0] != 0.0 for v in env.episode_sums.values())
+    env.reset()
+    assert all(v[0] == 0.0 for v in env.episode_sums.values())

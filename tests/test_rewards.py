@@ -62,6 +62,17 @@ def test_task_reward_eq3():
     assert rew.task(high)[0] == pytest.approx(1.0 / (T - T_TASK))
 
 
+@pytest.mark.parametrize("dt", [0.02, 0.025, 0.04, 0.01])
+def test_task_reward_summed_on_the_target_is_its_weight_at_any_control_dt(dt):
+    """Clocks accumulated as the env's are (t += dt): the window (T_task, T] holds
+    (T - T_task) / dt steps, so standing on the target earns exactly 1 per unit weight."""
+    t, total = 0.0, 0.0
+    for _ in range(int(round(T / dt))):
+        t += dt
+        total += rew.task(make_step(1, t=np.array([t]), base_pos=at_xy((6.0, 0.0))))[0] * dt
+    assert total == pytest.approx(1.0, rel=1e-9)
+
+
 def test_exploration_toward_beats_still_beats_away():
     v = np.array([[0.8, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.8, 0.0, 0.0], [0.0, 0.8, 0.0],
                   [0.01, 0.0, 0.0]])

@@ -19,7 +19,7 @@ import torch
 
 from leeps_drake.episode_info import merge_episode_infos, merge_logs
 from leeps_drake.malloc import preload_for, spawning_with
-from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common
+from leeps_drake.vec_env import SharedArrays, WorkerPool, serve_common, split_envs
 
 
 def _chunk_specs(T: int, n: int, obs_sizes, override_sizes, A: int) -> dict:
@@ -158,7 +158,7 @@ class ChunkedRolloutWorkers(WorkerPool):
         self.T = teacher_cfg.ppo.num_steps_per_env
         self.groups = list(groups)
         sizes = {g: self.obs_sizes[g] for g in self.groups}
-        self.parts = [p for p in np.array_split(np.arange(num_envs), num_workers) if len(p)]
+        self.parts = split_envs(num_envs, num_workers)
         ctx = mp.get_context("spawn")
         self._blocks, self._conns, self._procs = [], [], []
         for ids in self.parts:

@@ -186,7 +186,7 @@ def make_rollout_env(cfg: TrainRunConfig, env_factory=None):
     from leeps_drake.env import LeepsEnv
     from leeps_drake.symmetry import mirror_spec
     from leeps_drake.systems.pd_controller import effective_action_range
-    from leeps_drake.vec_env import leeps_env_factory
+    from leeps_drake.vec_env import check_covered, leeps_env_factory, split_envs
     from training.ppo import PPO
     from training.rollout_workers import ChunkedRolloutWorkers
     from training.teacher import build_teacher, required_groups
@@ -199,6 +199,7 @@ def make_rollout_env(cfg: TrainRunConfig, env_factory=None):
     ppo = PPO(ac, t.ppo, estimator=est, adaptation=adapt, action_bounds=bounds, mirror=mirror,
               obs_sizes=obs_sizes)
     if env_factory is None:
+        check_covered(cfg.env, split_envs(cfg.env.num_envs, cfg.workers))
         env_factory = functools.partial(leeps_env_factory, cfg.env)
     return ChunkedRolloutWorkers(env_factory,
                                  cfg.env.num_envs, cfg.workers, t, obs_sizes, 12,

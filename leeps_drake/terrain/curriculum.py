@@ -203,20 +203,58 @@ def kind_blocks(num_envs: int, num_kinds: int, weights: Sequence[float] | None =
     return np.repeat(np.arange(num_kinds), count)
 
 
+# [m] a height-map cell at least this high is walkable ground; the pits lie far below (a gap's
+# pit at d = 0 is 0.1 m deep, every other pit is the 1 m floor: terrain/ranges.py)
+WALKABLE_Z = -0.05
+
+
 def course_target(tile: Tile, distance: float) -> np.ndarray:
     """(3,) an episode's target for EnvConfig.target_distance: the tile's own target for 0,
     else the point `distance` [m] along the tile's course axis from its start point, on the
-    ground there (the tile's height map, nearest cell). ValueError if that is off the map."""
+    ground there (the tile's height map, nearest cell). A point over a pit (between stepping
+    stones, in a gap) moves along the axis to the nearest walkable cell (WALKABLE_Z), the
+    nearer side first. ValueError if that is off the map."""
     if distance <= 0.0:
         return tile.target
     x, y, _, yaw = tile.start_xyz_yaw
-    xy = np.array([x + distance * np.cos(yaw), y + distance * np.sin(yaw)])
+    axis = np.array([np.cos(yaw), np.sin(yaw)])
     g = tile.grid
-    if not (g.xs[0] <= xy[0] <= g.xs[-1] and g.ys[0] <= xy[1] <= g.ys[-1]):
-        raise ValueError(f"target_distance {distance} m puts the target off the '{tile.kind}' "
-                         f"tile's map (x {g.xs[0]:.2f}..{g.xs[-1]:.2f} m)")
-    z = float(sample_nearest(g, tile.height, xy[:1], xy[1:])[0])
-    return np.array([xy[0], xy[1], z])
+    for shift in np.arange(0, int(round(distance / g.resolution)) + 1) * g.resolution:
+        for d in ((distance,) if shift == 0 else (distance - shift, distance + shift)):
+            xy = np.array([x, y]) + d * axis
+            if not (g.xs[0] <= xy[0] <= g.xs[-1] and g.ys[0] <= xy[1] <= g.ys[-1]):
+                if shift == 0:
+                    raise ValueError(f"target_distance {distance} m puts the target off the "
+                                     f"'{tile.kind}' tile's map (x {g.xs[0]:.2f}..{g.xs[-1]:.2f} "
+                                     f"m)")
+                continue
+            z = float(sample_nearest(g, tile.height, xy[:1], xy[1:])[0])
+            if z >= WALKABLE_Z:
+                return np.array([xy[0], xy[1], z])
+    raise ValueError(f"no walkable ground on the '{tile.kind}' tile's course axis near "
+                     f"target_distance {distance} m")
+
+
+def kinds_without_envs(kinds: Sequence[str], part_sizes: Sequence[int],
+                       weights: Sequence[float] | None = None) -> list[str]:
+    """The kinds (of weight > 0) that get no env when each part (worker process) of
+    part_sizes[p] envs deals its own envs over the kinds (kind_blocks), as LeepsEnv does."""
+    got = np.zeros(len(kinds), int)
+    for n in part_sizes:
+        got += np.bincount(kind_blocks(int(n), len(kinds), weights), minlength=len(kinds))
+    w = np.ones(len(kinds)) if weights is None else np.asarray(weights, dtype=float)
+    return [k for k, c, wk in zip(kinds, got, w) if c == 0 and wk > 0]
+
+
+def check_kind_coverage(kinds: Sequence[str], part_sizes: Sequence[int],
+                        weights: Sequence[float] | None = None) -> None:
+    """A ValueError naming the kinds no env would train on (kinds_without_envs)."""
+    missing = kinds_without_envs(kinds, part_sizes, weights)
+    if missing:
+        raise ValueError(f"curriculum kind(s) {', '.join(missing)} get no env: each of "
+                         f"{len(part_sizes)} worker process(es) deals its {min(part_sizes)}-"
+                         f"{max(part_sizes)} envs over the {len(kinds)} kinds; raise num_envs "
+                         f"or drop kinds")
 
 
 def traversed_fraction(tile: Tile, start_xy, final_xy, target_xy=None) -> np.ndarray | float:
