@@ -26,10 +26,12 @@ import subprocess
 import sys
 import tempfile
 import time
+import typing
 from pathlib import Path
 
 import torch  # before pydrake, as train.py imports them
 import numpy as np
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
@@ -51,6 +53,28 @@ def extract_old(rev: str, into: Path) -> str:
     for f in (into / "leeps_drake_old").rglob("*.py"):
         f.write_text(re.sub(r"\bleeps_drake\b", "leeps_drake_old", f.read_text()))
     return short
+
+
+def _known_fields(data: dict, old_schema, new_default, prefix: str = ""):
+    """`data` (a config as YAML data) without the fields old_schema lacks, and their names; a
+    dropped field must hold new_default's value (else SystemExit: the versions differ)."""
+    old_hints = typing.get_type_hints(old_schema)
+    out, dropped = {}, []
+    for key, value in data.items():
+        default = getattr(new_default, key, None)
+        if key not in old_hints:
+            if dataclasses.is_dataclass(default):
+                default = dataclasses.asdict(default)
+            if value != default:
+                raise SystemExit(f"env_ab.py: error: {prefix}{key} = {value!r} has no field in "
+                                 f"the old version")
+            dropped.append(prefix + key)
+        elif dataclasses.is_dataclass(old_hints[key]) and isinstance(value, dict):
+            out[key], more = _known_fields(value, old_hints[key], default, f"{prefix}{key}.")
+            dropped += more
+        else:
+            out[key] = value
+    return out, dropped
 
 
 def main(argv=None) -> None:
@@ -95,8 +119,13 @@ def run(args, tmp: Path) -> None:
         cfg = new_env.EnvConfig(num_envs=n,
                                 curriculum=new_env.CurriculumConfig(kinds=[args.kind]))
         what = f"{args.actions} actions on {args.kind}"
-    # The same config in the old version's classes, through its YAML.
-    old_cfg = old_config.override_config(old_env.EnvConfig(), dump_config(cfg))
+    # The same config in the old version's classes, through its YAML; fields the old version
+    # does not have are dropped only if they hold their defaults (it behaved so without them).
+    data, dropped = _known_fields(yaml.safe_load(dump_config(cfg)), old_env.EnvConfig,
+                                  new_env.EnvConfig())
+    if dropped:
+        print(f"fields {args.old} lacks, at their defaults here: {', '.join(dropped)}")
+    old_cfg = old_config.override_config(old_env.EnvConfig(), yaml.safe_dump(data))
     envs = {"old": old_env.LeepsEnv(old_cfg, env_ids=np.arange(n)),
             "new": new_env.LeepsEnv(cfg, env_ids=np.arange(n))}
     obs = {k: e.reset() for k, e in envs.items()}
