@@ -7,6 +7,7 @@ new one with `dataclasses.replace`.
 
 import dataclasses
 import os
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TypeVar
@@ -178,7 +179,6 @@ def _load(fn, where: str, schema, text):
 def _misfit(schema, data, prefix: str) -> str | None:
     """'<field>: expected <type>, got <value>' for the first value in `data` (parsed YAML) that
     does not fit its field of dataclass `schema`; None if none is found."""
-    import typing
     if not (dataclasses.is_dataclass(schema) and isinstance(data, dict)):
         return None
     hints = typing.get_type_hints(schema)
@@ -197,7 +197,6 @@ def _misfit(schema, data, prefix: str) -> str | None:
 
 
 def _misfit_value(name: str, hint, value) -> str | None:
-    import typing
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin is list:
         if not isinstance(value, list):

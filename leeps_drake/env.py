@@ -17,6 +17,7 @@ level) promotes an env whose episode traversed > 60% of the course and demotes o
 """
 
 import functools
+import hashlib
 import time
 
 import numpy as np
@@ -27,7 +28,7 @@ from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig, 
                                     RandomizationConfig, TerminationConfig,
                                     default_reward_weights, env_grid)
 from leeps_drake.contacts import foot_forces_from_generalized
-from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, standing_q
+from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, box_keys, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
 from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
 from leeps_drake.symmetry import mirror_spec
@@ -46,6 +47,12 @@ POOL_GROWTH = 16  # terrain pools grow in steps of this many boxes
 # or non-finite state ("broken", cut like a time-out), or the first true termination cause in
 # this order.
 END_REASONS = ("time_out", "broken", "body_contact", "tilt", "low_base", "off_course")
+
+
+def tile_digest(tile) -> str:
+    """A short hash of a tile's boxes (centres, sizes, rotations): whether a remade tile is the
+    one saved."""
+    return hashlib.sha1(b"".join(box_keys(tile))).hexdigest()[:16]
 
 
 def pool_room(num_boxes: int) -> int:
@@ -275,17 +282,29 @@ class LeepsEnv:
             "episode_sums": {k: v.copy() for k, v in self.episode_sums.items()},
             "obs": {k: v.copy() for k, v in self.obs.items()},
             "depth_buf": self._depth_buf.copy() if self.cfg.depth_enabled else None,
-            "tiles": [{"kind": kind, "difficulty": d, "rng": rng_state}
-                      for kind, d, rng_state in self._tile_source],
+            "tiles": [{"kind": kind, "difficulty": d, "rng": rng_state,
+                       "boxes": tile_digest(tile)}
+                      for (kind, d, rng_state), tile in zip(self._tile_source, self.tiles)],
             "pools": [[w.pool_size(k) for k in range(w.num_robots)] for w in self.worlds],
             "layouts": [self.worlds[w].pool_layout(k, self.tiles[i])
                         for i, (w, k) in enumerate(zip(self._world, self._robot))],
             "worlds": [w.physics_state() for w in self.worlds]}
 
     def load_state_dict(self, state: dict) -> None:
-        """Takes a state_dict of envs built alike (same env ids, layouts and sizes); a
-        ValueError names what does not fit, before anything is changed."""
+        """Takes a state_dict of envs built alike (same env ids, layouts, sizes, kinds and
+        terrain generators); a ValueError names what does not fit, before anything is changed."""
         self._check_state(state)
+        tiles = []
+        for i, src in enumerate(state["tiles"]):  # remade as saved, or the generators changed
+            rng = np.random.default_rng()
+            rng.bit_generator.state = src["rng"]
+            tiles.append(make_tile(src["kind"], src["difficulty"], rng))
+            layout = np.asarray(state["layouts"][i])
+            # (states of 61df2a1 carry no digest; the generators have not changed since)
+            if ("boxes" in src and tile_digest(tiles[-1]) != src["boxes"]) or \
+                    layout.max(initial=-1) >= tiles[-1].num_boxes:
+                raise ValueError(f"env {self.env_ids[i]}'s '{src['kind']}' tile comes out "
+                                 f"otherwise than saved: the terrain generators changed")
         self.rng.bit_generator.state = state["rng"]
         self.curriculum.load_state_dict(state["curriculum"])
         for k, v in state["arrays"].items():
@@ -300,10 +319,7 @@ class LeepsEnv:
                 self.worlds[w] = EnvWorld(self.cfg.scene, list(sizes), depth)
                 for i in range(self._spans[w].start, self._spans[w].stop):
                     self.instances[i] = self.worlds[w].robot(self._robot[i])
-        for i, (src, layout) in enumerate(zip(state["tiles"], state["layouts"])):
-            rng = np.random.default_rng()
-            rng.bit_generator.state = src["rng"]
-            tile = make_tile(src["kind"], src["difficulty"], rng)
+        for i, (src, layout, tile) in enumerate(zip(state["tiles"], state["layouts"], tiles)):
             world, k = self.worlds[self._world[i]], self._robot[i]
             world.restore_pool(k, tile, layout)
             world.set_dynamics(k, added_mass=self.added_mass[i],
@@ -341,6 +357,11 @@ class LeepsEnv:
                 len(p) != w.num_robots for p, w in zip(state["pools"], self.worlds)):
             raise ValueError("the saved env state has another split into Drake worlds "
                              "(robots_per_world)")
+        c, saved_c = self.curriculum, state["curriculum"]
+        if (list(saved_c["kinds"]) != list(c.kinds) or saved_c["num_levels"] != c.num_levels
+                or not np.array_equal(saved_c["kind_index"], c.kind_index)):
+            raise ValueError("the saved env state has other curriculum kinds, levels or kinds "
+                             "per env (curriculum.kinds, num_levels, kind_weights)")
 
     # --- internals ---------------------------------------------------------------------------
     def _read_contacts(self, failed: np.ndarray) -> None:

@@ -79,12 +79,16 @@ class SerialVecEnv(LeepsEnv):
         pass
 
 
-def check_parts(state: dict, workers: int) -> None:
-    """A ValueError unless `state` holds one env state per worker."""
-    n = len(state.get("parts", ()))
-    if n != workers:
-        raise ValueError(f"the saved env state is of {n} worker process(es); this run has "
-                         f"{workers}")
+def check_parts(state: dict, workers: int, chunked: bool = False) -> None:
+    """A ValueError unless `state` holds one env state per worker, of this kind of worker (a
+    chunked rollout worker's part holds its env's state and its action noise)."""
+    parts = state.get("parts", ())
+    kinds = {"chunked" if isinstance(p, dict) and "torch_rng" in p else "env" for p in parts}
+    mine = "chunked" if chunked else "env"
+    if len(parts) != workers or kinds - {mine}:
+        saved = "/".join(sorted(k.replace("env", "lockstep or serial") for k in kinds))
+        raise ValueError(f"the saved env state is of {len(parts)} {saved} worker process(es); "
+                         f"this run has {workers} {mine.replace('env', 'lockstep or serial')}")
 
 
 class SharedArrays:
@@ -174,6 +178,7 @@ class WorkerPool:
 
     _conns: list
     _procs: list
+    chunked = False  # workers that run the policy themselves (training/rollout_workers.py)
 
     def _broadcast(self, cmd, payload=None):
         self._send_each([(cmd, payload)] * len(self._conns))
@@ -222,7 +227,7 @@ class WorkerPool:
 
     def load_state_dict(self, state: dict) -> None:
         """One part per worker, each checked by its worker; a ValueError if any does not fit."""
-        check_parts(state, len(self._conns))
+        check_parts(state, len(self._conns), chunked=self.chunked)
         self._send_each([("load_state", s) for s in state["parts"]])
         errors = [e for e in self._replies() if e is not None]
         if errors:

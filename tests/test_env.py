@@ -626,6 +626,19 @@ def test_exact_state_steps_on_bitwise_in_a_fresh_env_and_refuses_other_envs():
     with pytest.raises(ValueError, match="other shapes"):
         longer.load_state_dict(state)
     assert longer.tiles == [None] * 5  # refused before anything was changed
+    weighted = LeepsEnv(dataclasses.replace(cfg, curriculum=dataclasses.replace(
+        cfg.curriculum, kind_weights={"rough": 3.0})))
+    with pytest.raises(ValueError, match="kinds per env"):
+        weighted.load_state_dict(state)
+    # A tile that comes out otherwise (as after a change to its generator): refused, and the
+    # env's RNG and tiles are as they were.
+    other_rng = np.random.default_rng(12345).bit_generator.state
+    changed = dict(state, tiles=[dict(state["tiles"][0], rng=other_rng)] + state["tiles"][1:])
+    fresh = LeepsEnv(cfg)
+    before = fresh.rng.bit_generator.state
+    with pytest.raises(ValueError, match="terrain generators changed"):
+        fresh.load_state_dict(changed)
+    assert fresh.rng.bit_generator.state == before and fresh.tiles == [None] * 5
 
 
 def test_lockstep_workers_hand_over_their_exact_states():
@@ -654,8 +667,11 @@ def test_lockstep_workers_hand_over_their_exact_states():
     finally:
         a.close()
         b.close()
-    with pytest.raises(ValueError, match="of 2 worker process"):
+    with pytest.raises(ValueError, match="of 2 lockstep or serial worker process"):
         SerialVecEnv(cfg).load_state_dict(state)
+    chunked = {"parts": [{"env": state["parts"][0], "torch_rng": None}]}  # a chunked worker's
+    with pytest.raises(ValueError, match="of 1 chunked worker process.*lockstep or serial"):
+        SerialVecEnv(cfg).load_state_dict(chunked)
 
 
 def test_a_broken_episode_with_a_non_finite_base_logs_finite_summaries(monkeypatch):
