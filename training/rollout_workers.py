@@ -144,6 +144,8 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
 class ChunkedRolloutWorkers(WorkerPool):
     """`num_workers` processes, each holding `env_factory(num_envs_k, env_ids_k)`."""
 
+    chunked = True
+
     def __init__(self, env_factory, num_envs: int, num_workers: int, teacher_cfg, obs_sizes,
                  num_actions: int, override_sizes: dict[str, int], groups, *,
                  action_bounds: np.ndarray | None = None, mirror: dict | None = None,

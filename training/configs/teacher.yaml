@@ -195,7 +195,9 @@ teacher:
     # ppo_update.py's setup, 2 threads, training paused: 0.36 s with it, 0.25 s without, 0.30 s
     # on a quarter), and the update is ~31% of the run's wall time.
     mirror_loss_fraction: 0.25
-iterations: 100000
+# 150000 from 2026-12-24 (100000 before): runs/teacher2 was at 88100 and still moving (gap
+# d = 0.5 0.06 -> 0.50 between 75300 and 87440 in the promotion grid) at 2-3 iterations/s.
+iterations: 150000
 workers: 2
 rollout: chunked             # workers run the policy; one message per iteration
 plot_every: 500            # a plot took 4-5 s: at every 20 iterations ~20% of the wall time
