@@ -98,7 +98,8 @@ class LeepsEnv:
         # envs: +26.5 MB per env grown from 16 boxes to 32, +7.9 MB built with 32).
         pools = [max(config.terrain_pool_size, pool_size_for(self.curriculum.kind_of(i)))
                  for i in range(n)]
-        self.worlds = [EnvWorld(config.scene, [pools[i] for i in p], depth) for p in parts]
+        self.worlds = [EnvWorld(config.scene, [pools[i] for i in p], depth,
+                                config.randomization.added_mass_inertia) for p in parts]
         self.instances: list[EnvRobot] = [self.worlds[w].robot(k)
                                           for w, k in zip(self._world, self._robot)]
         self._scan_pts, self._apex_pts = scan_points(config.scan)
@@ -316,7 +317,8 @@ class LeepsEnv:
         depth = self.cfg.depth if self.cfg.depth_enabled else None
         for w, sizes in enumerate(state["pools"]):  # a world whose pools grew is built so again
             if [self.worlds[w].pool_size(k) for k in range(self.worlds[w].num_robots)] != sizes:
-                self.worlds[w] = EnvWorld(self.cfg.scene, list(sizes), depth)
+                self.worlds[w] = EnvWorld(self.cfg.scene, list(sizes), depth,
+                                          self.cfg.randomization.added_mass_inertia)
                 for i in range(self._spans[w].start, self._spans[w].stop):
                     self.instances[i] = self.worlds[w].robot(self._robot[i])
         for i, (src, layout, tile) in enumerate(zip(state["tiles"], state["layouts"], tiles)):
@@ -522,7 +524,8 @@ class LeepsEnv:
         sizes = [old.pool_size(k) for k in range(old.num_robots)]
         sizes[self._robot[i]] = pool_room(num_boxes)
         depth = self.cfg.depth if self.cfg.depth_enabled else None
-        world = self.worlds[w] = EnvWorld(self.cfg.scene, sizes, depth)
+        world = self.worlds[w] = EnvWorld(self.cfg.scene, sizes, depth,
+                                          self.cfg.randomization.added_mass_inertia)
         for j in range(span.start, span.stop):
             k = self._robot[j]
             self.instances[j] = world.robot(k)

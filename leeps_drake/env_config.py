@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from leeps_drake import rewards as rew
 from leeps_drake.config import SceneConfig, check, check_interval, check_number
+from leeps_drake.env_instance import ADDED_MASS_INERTIA
 from leeps_drake.systems.depth_camera import DepthCameraConfig
 from leeps_drake.systems.scan_dots import ScanDotConfig
 from leeps_drake.terrain.generators import GENERATORS
@@ -30,6 +31,11 @@ class RandomizationConfig:
     """Per-episode domain randomization and reset noise (anchor_facts.md section 9)."""
 
     added_mass: list[float] = field(default_factory=lambda: [0.0, 3.0])  # [kg] trunk, EP
+    # "scaled": the trunk's inertia grows with its mass (Drake's SetMass keeps the unit inertia:
+    # x1.32 at the mean +1.5 kg; every run and checkpoint so far, runs/teacher2 included);
+    # "point": a payload at the trunk's COM, its rotational inertia there unchanged (legged_gym,
+    # EP: they add to the mass only)
+    added_mass_inertia: str = "scaled"
     motor_strength: list[float] = field(default_factory=lambda: [0.8, 1.2])  # [-] per joint
     # [-] the feet's combined friction against the terrain's (scene.physics.friction): below
     # twice the terrain's, which Drake's combined 2ab/(a+b) cannot reach
@@ -41,6 +47,9 @@ class RandomizationConfig:
 
     def validate(self):
         check_interval("randomization.added_mass", self.added_mass)
+        check(self.added_mass_inertia in ADDED_MASS_INERTIA,
+              f"unknown randomization.added_mass_inertia {self.added_mass_inertia!r}; known: "
+              f"{', '.join(ADDED_MASS_INERTIA)}")
         check_interval("randomization.motor_strength", self.motor_strength, low=0.0,
                        low_open=True)
         check_interval("randomization.friction", self.friction, low=0.0, low_open=True)

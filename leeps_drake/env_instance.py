@@ -31,6 +31,7 @@ from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance,
                               PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
+from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
@@ -49,6 +50,13 @@ _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in 
 FOOT_SLOTS = 4
 ROBOT_SPACING = 8.0  # [m] along +y between the robots (and tiles) of a world
 NQ, NV = 19, 18  # one robot's positions [quat wxyz, xyz, joints] and velocities [w, v, joints]
+
+
+# How added trunk mass enters the dynamics: "scaled", a denser trunk (Drake's SetMass keeps the
+# unit inertia, so the inertia grows with the mass: x1.64 at +3 kg on the A1's 4.7 kg trunk);
+# "point", a payload at the trunk's centre of mass (legged_gym and extreme-parkour add to the
+# mass only: the rotational inertia about the COM is unchanged).
+ADDED_MASS_INERTIA = ("scaled", "point")
 
 
 def box_hull(center, size, rotation) -> Convex:
@@ -102,11 +110,17 @@ class EnvWorld:
     frame.
     """
 
-    def __init__(self, config: SceneConfig, pool_sizes, depth=None):
+    def __init__(self, config: SceneConfig, pool_sizes, depth=None,
+                 added_mass_inertia: str = "scaled"):
         """pool_sizes: terrain boxes per robot (one entry per robot). depth: a
         DepthCameraConfig to mount a D435i (RgbdSensor, RenderEngineVtk) on every robot and give
-        the terrain pools a perception role; None renders nothing."""
+        the terrain pools a perception role; None renders nothing. added_mass_inertia: how
+        set_dynamics adds mass to the trunk (RandomizationConfig.added_mass_inertia)."""
+        if added_mass_inertia not in ADDED_MASS_INERTIA:
+            raise ValueError(f"unknown added_mass_inertia {added_mass_inertia!r}; known: "
+                             f"{', '.join(ADDED_MASS_INERTIA)}")
         self.config = config
+        self._point_mass = added_mass_inertia == "point"
         self.num_robots = K = len(pool_sizes)
         builder = DiagramBuilder()
         plant, sg = add_plant(builder, config, sampled_outputs=False)
@@ -171,6 +185,12 @@ class EnvWorld:
         self._slot_keys = [[None] * n for n in pool_sizes]
         self._source = plant.get_source_id()
         self._nominal_mass = [h.base_body.default_mass() for h in self.handles]
+        # Each trunk's COM and rotational inertia about it, which a point payload keeps.
+        self._trunk_com, self._trunk_inertia = [], []
+        for h in self.handles:
+            M = h.base_body.default_spatial_inertia()
+            self._trunk_com.append(M.get_com())
+            self._trunk_inertia.append(M.Shift(M.get_com()).CalcRotationalInertia())
         # Robot layout <-> plant: gather[k] indexes the plant's [q; v] for robot k's [q; v];
         # inst_q[k] / inst_v[k] index robot k's layout within its model instance's q / v.
         nq = plant.num_positions()
@@ -315,7 +335,13 @@ class EnvWorld:
     def set_dynamics(self, k: int, *, added_mass: float, motor_strength: np.ndarray,
                      friction: float) -> None:
         h = self.handles[k]
-        h.base_body.SetMass(self.plant_context, self._nominal_mass[k] + added_mass)
+        mass = self._nominal_mass[k] + added_mass
+        if self._point_mass:  # a payload at the trunk's COM: its inertia there unchanged
+            h.base_body.SetSpatialInertiaInBodyFrame(self.plant_context, (
+                SpatialInertia.MakeFromCentralInertia(mass, self._trunk_com[k],
+                                                      self._trunk_inertia[k])))
+        else:  # the trunk's inertia scales with its mass (its unit inertia kept)
+            h.base_body.SetMass(self.plant_context, mass)
         set_motor_strength(h, motor_strength)
         mu = combined_friction_to_foot(friction, self.config.physics.friction)
         for g, base_props in zip(self._foot_geoms[k], self._foot_props[k]):

@@ -510,6 +510,7 @@ def test_repartition_deals_saved_levels_by_kind_over_other_parts():
     ("randomization: {motor_strength: [-1.0, -0.5]}", "randomization.motor_strength"),
     ("randomization: {added_mass: [3.0, 0.0]}", "randomization.added_mass"),
     ("randomization: {xy_noise: -0.5}", "randomization.xy_noise"),
+    ("randomization: {added_mass_inertia: heavy}", "added_mass_inertia 'heavy'"),
     ("curriculum: {eval_difficulty: 2.0}", "curriculum.eval_difficulty"),
     ("curriculum: {max_init_level: 10}", "curriculum.max_init_level"),
     ("termination: {max_roll: 0.0}", "termination.max_roll"),

@@ -117,3 +117,26 @@ def test_an_episodes_friction_is_the_combined_foot_terrain_coefficient_on_any_te
     assert mu(world._pools[0][0]) == terrain
     for g in world._foot_geoms[0]:
         assert 2 * mu(g) * terrain / (mu(g) + terrain) == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize("mode", ["scaled", "point"])
+def test_added_trunk_mass_scales_the_inertia_or_keeps_it_as_a_point_payload(mode):
+    """+3 kg on robot 0's trunk: its mass is nominal + 3 either way; its rotational inertia
+    about its COM grows by the mass ratio ("scaled", Drake's SetMass) or stays ("point",
+    legged_gym's payload); robot 1 keeps its nominal trunk; the COM does not move."""
+    world = EnvWorld(SceneConfig(), [8, 8], added_mass_inertia=mode)
+    body = world.handles[0].base_body
+    nominal = body.default_spatial_inertia()
+    world.set_dynamics(0, added_mass=3.0, motor_strength=np.ones(12), friction=1.0)
+    M = body.CalcSpatialInertiaInBodyFrame(world.plant_context)
+    m0 = nominal.get_mass()
+    assert M.get_mass() == pytest.approx(m0 + 3.0)
+    np.testing.assert_allclose(M.get_com(), nominal.get_com(), atol=1e-12)
+    central = M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
+    central0 = nominal.Shift(nominal.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
+    ratio = (m0 + 3.0) / m0 if mode == "scaled" else 1.0
+    np.testing.assert_allclose(central, ratio * central0, rtol=1e-9, atol=1e-12)
+    other = world.handles[1].base_body.CalcSpatialInertiaInBodyFrame(world.plant_context)
+    assert other.get_mass() == pytest.approx(m0)
+    with pytest.raises(ValueError, match="unknown added_mass_inertia 'heavy'"):
+        EnvWorld(SceneConfig(), [8], added_mass_inertia="heavy")
