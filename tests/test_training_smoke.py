@@ -561,3 +561,33 @@ def test_failed_resume_is_one_line_and_leaves_the_run_as_it_was(smoke_run, tmp_p
     msg = str(e.value)
     assert msg.startswith("train.py: error:") and culprit in msg and "\n" not in msg, msg
     assert {n: (run_dir / n).read_bytes() for n in before} == before
+
+
+def test_chunked_workers_all_restart_when_one_refuses_its_state(tmp_path):
+    """A state one worker refuses (another worker's env ids): the load raises, and every worker
+    resets its envs at the next collect, the one that took its part too (episode clocks at one
+    chunk's length, not two)."""
+    from leeps_drake.config import load_config
+    from training.train import TrainRunConfig, make_rollout_env
+    from training.runner import OnPolicyRunner
+    cfg = load_config(TrainRunConfig, SMOKE, "{workers: 2, rollout: chunked}")
+    env = make_rollout_env(cfg)
+    try:
+        runner = OnPolicyRunner(env, cfg.teacher, tmp_path, config_text="")  # its networks
+        weights = {"actor_critic": runner.actor_critic.state_dict()}
+        if runner.adaptation is not None:
+            weights["adaptation"] = runner.adaptation.state_dict()
+        if runner.estimator is not None:
+            weights["estimator"] = runner.estimator.state_dict()
+        env.collect(weights, None, 0)
+        state = env.state_dict()
+        bad = dict(state["parts"][1], env=dict(state["parts"][1]["env"],
+                                               env_ids=state["parts"][0]["env"]["env_ids"]))
+        with pytest.raises(ValueError, match="env ids"):
+            env.load_state_dict({"parts": [state["parts"][0], bad]})
+        env.collect(weights, None, 1)
+        T = cfg.teacher.ppo.num_steps_per_env * cfg.env.control_dt
+        for part in env.state_dict()["parts"]:
+            assert np.all(part["env"]["arrays"]["t"] <= T + 1e-9)
+    finally:
+        env.close()

@@ -132,6 +132,9 @@ def _worker_main(conn, env_factory, env_args, teacher_cfg, shm_name, specs_args)
                 torch.set_rng_state(payload["torch_rng"])
                 raw = env.obs  # (the arrays env.step returns)
                 conn.send(None)
+            elif cmd == "restart":  # reset at the next collect (another worker's load failed)
+                raw = None
+                conn.send(None)
             elif cmd == "close":
                 break
             else:
@@ -191,6 +194,15 @@ class ChunkedRolloutWorkers(WorkerPool):
                                                 for infos, _, _ in replies]),
                 "log": merge_logs([infos[t][2] for infos, _, _ in replies])})
         return steps, replies[0][1]
+
+    def load_state_dict(self, state: dict) -> None:
+        """WorkerPool.load_state_dict; if any worker refuses its part, every worker resets its
+        envs at the next collect, so that no worker goes on with episodes the runner restarts."""
+        try:
+            super().load_state_dict(state)
+        except ValueError:
+            self._broadcast("restart")
+            raise
 
     def chunk(self, key: str) -> np.ndarray:
         """One chunk array over all workers, envs concatenated on axis 1 (axis 0 if 1-D)."""
