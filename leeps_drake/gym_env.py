@@ -25,8 +25,9 @@ from typing import Sequence
 
 import numpy as np
 
-from leeps_drake.env import EnvConfig, LeepsEnv
+from leeps_drake.env import CurriculumConfig, EnvConfig, LeepsEnv
 from leeps_drake.observations import FACTOR, OBS_CLIP
+from leeps_drake.terrain.curriculum import kinds_without_envs
 
 try:
     import gymnasium as gym
@@ -82,7 +83,8 @@ _Base = gym.Env if gym is not None else object
 class LeepsGymEnv(_Base):
     """One LEEPS env as a `gymnasium.Env`.
 
-    config: the env config (its num_envs is replaced by 1); None uses EnvConfig's defaults.
+    config: the env config (its num_envs is replaced by 1, so its curriculum must name one kind
+        of weight > 0: a ValueError otherwise); None uses EnvConfig's defaults on flat ground.
     obs_groups: observation groups returned, in this order (see observations.py for layouts).
     flatten: return one float32 vector (groups concatenated in obs_groups order) and a Box
         observation space, instead of a dict and a Dict space.
@@ -101,7 +103,15 @@ class LeepsGymEnv(_Base):
         if unknown or not obs_groups:
             raise ValueError(f"unknown observation group(s) {unknown} (or none given); known: "
                              f"{', '.join(OBS_GROUPS)}")
-        self._config = dataclasses.replace(config or EnvConfig(), num_envs=1)
+        if config is None:  # one env trains one kind: the default's first
+            config = EnvConfig(curriculum=CurriculumConfig(kinds=["flat"]))
+        self._config = dataclasses.replace(config, num_envs=1)
+        c = self._config.curriculum
+        unused = kinds_without_envs(c.kinds, [1], c.weights())
+        if unused:
+            raise ValueError(f"LeepsGymEnv holds one env, which trains one terrain kind: "
+                             f"curriculum.kinds {list(c.kinds)} would leave {', '.join(unused)} "
+                             f"unused; name one kind")
         self.obs_groups = tuple(obs_groups)
         self.flatten = flatten
         self.render_mode = None

@@ -150,3 +150,11 @@ def test_missing_gymnasium_raises_an_install_hint(monkeypatch):
     monkeypatch.setattr(gym_env, "gym", None)
     with pytest.raises(ImportError, match="pip install gymnasium"):
         LeepsGymEnv()
+
+
+def test_a_config_of_several_kinds_is_refused_since_one_env_trains_one():
+    """The one env would train the first kind only; the default config is flat ground."""
+    cfg = EnvConfig(terrain_pool_size=8, curriculum=CurriculumConfig(kinds=["flat", "rough"]))
+    with pytest.raises(ValueError, match="leave rough unused; name one kind"):
+        LeepsGymEnv(cfg)
+    assert LeepsGymEnv().env.cfg.curriculum.kinds == ["flat"]
