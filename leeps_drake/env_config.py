@@ -6,8 +6,8 @@ unit. Loaded with leeps_drake.config.load_config; validate() runs after loading.
 from dataclasses import dataclass, field
 
 from leeps_drake import rewards as rew
-from leeps_drake.config import SceneConfig, check, check_interval, check_number
-from leeps_drake.env_instance import ADDED_MASS_INERTIA
+from leeps_drake.checks import check, check_interval, check_number
+from leeps_drake.config import SceneConfig
 from leeps_drake.systems.depth_camera import DepthCameraConfig
 from leeps_drake.systems.scan_dots import ScanDotConfig
 from leeps_drake.terrain.generators import GENERATORS
@@ -24,6 +24,14 @@ def default_reward_weights() -> dict[str, float]:
         "action_saturation": -0.1, "torques": -1e-4,
         "lin_vel_z": -1.0, "ang_vel_xy": -0.05, "orientation": -1.0,
     }
+
+
+# How added trunk mass enters the dynamics (RandomizationConfig.added_mass_inertia,
+# EnvWorld.set_dynamics): "scaled", a denser trunk (Drake's SetMass keeps the unit inertia, so
+# the inertia grows with the mass: x1.64 at +3 kg on the A1's 4.7 kg trunk); "point", a payload
+# at the trunk's centre of mass (legged_gym and extreme-parkour add to the mass only: the
+# rotational inertia about the COM is unchanged).
+ADDED_MASS_INERTIA = ("scaled", "point")
 
 
 @dataclass
@@ -116,7 +124,7 @@ class CurriculumConfig:
                      high=self.num_levels - 1, integer=True)
         check_number("curriculum.tile_refresh_episodes", self.tile_refresh_episodes, low=1,
                      integer=True)
-        check(self.eval_difficulty < 0 or self.eval_difficulty <= 1.0,
+        check(self.eval_difficulty <= 1.0,
               f"curriculum.eval_difficulty must be < 0 (the curriculum) or in [0, 1], got "
               f"{self.eval_difficulty!r}")
         if not 0.0 <= float(self.level_jitter) < float("inf"):
@@ -155,8 +163,9 @@ class EnvConfig:
     # > 0: each episode's target lies this far [m] along the course axis from the tile's start
     # point (on the ground there) instead of at the tile's own target (~6-6.6 m out on single
     # obstacles). 3.0 on flat is the task of the Stable-Baselines3 reference (issue 5). On other
-    # kinds the target may then sit on or before the obstacle (in a gap's pit, say), and the
-    # curriculum judges the traversal of that shorter course only. Must exceed success_radius.
+    # kinds the target may then sit on or before the obstacle (a point over a pit moves along the
+    # axis to the nearest walkable ground: curriculum.course_target), and the curriculum judges
+    # the traversal of that shorter course only. Must exceed success_radius.
     target_distance: float = 0.0
     history_length: int = 10  # proprio frames for the adaptation/estimation modules
     # Terrain boxes per env at the start. An env whose tile needs more is rebuilt with room for

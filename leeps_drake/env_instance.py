@@ -36,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
 from leeps_drake.config import SceneConfig
+from leeps_drake.env_config import ADDED_MASS_INERTIA
 from leeps_drake.robot import (BASE_BODY, CALF_NAMES, DEFAULT_Q, THIGH_NAMES, add_a1,
                                set_motor_strength)
 from leeps_drake.scene import add_plant, point_contact_scene_graph_config
@@ -50,13 +51,6 @@ _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in 
 FOOT_SLOTS = 4
 ROBOT_SPACING = 8.0  # [m] along +y between the robots (and tiles) of a world
 NQ, NV = 19, 18  # one robot's positions [quat wxyz, xyz, joints] and velocities [w, v, joints]
-
-
-# How added trunk mass enters the dynamics: "scaled", a denser trunk (Drake's SetMass keeps the
-# unit inertia, so the inertia grows with the mass: x1.64 at +3 kg on the A1's 4.7 kg trunk);
-# "point", a payload at the trunk's centre of mass (legged_gym and extreme-parkour add to the
-# mass only: the rotational inertia about the COM is unchanged).
-ADDED_MASS_INERTIA = ("scaled", "point")
 
 
 def box_hull(center, size, rotation) -> Convex:

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from leeps_drake.config import check_number
+from leeps_drake.checks import check_number
 from leeps_drake.observations import clip, norm
 
 REWARDS: dict[str, Callable] = {}
@@ -270,11 +270,8 @@ def check_weights(weights: dict[str, float]) -> None:
     if unknown:
         raise ValueError(f"unknown reward term(s) {', '.join(unknown)}; known: "
                          f"{', '.join(sorted(REWARDS))}")
-    bad = [k for k, w in weights.items() if not isinstance(w, (int, float)) or w != w
-           or abs(w) == float("inf")]
-    if bad:
-        raise ValueError(f"reward weight(s) must be finite numbers (0 = off): "
-                         f"{', '.join(f'{k}: {weights[k]!r}' for k in bad)}")
+    for k, w in weights.items():
+        check_number(f"rewards.{k} (a weight; 0 = off)", w)
 
 
 def compute_rewards(weights: dict[str, float], s: StepData, dt: float,

@@ -83,12 +83,12 @@ def check_parts(state: dict, workers: int, chunked: bool = False) -> None:
     """A ValueError unless `state` holds one env state per worker, of this kind of worker (a
     chunked rollout worker's part holds its env's state and its action noise)."""
     parts = state.get("parts", ())
-    kinds = {"chunked" if isinstance(p, dict) and "torch_rng" in p else "env" for p in parts}
-    mine = "chunked" if chunked else "env"
-    if len(parts) != workers or kinds - {mine}:
-        saved = "/".join(sorted(k.replace("env", "lockstep or serial") for k in kinds))
-        raise ValueError(f"the saved env state is of {len(parts)} {saved} worker process(es); "
-                         f"this run has {workers} {mine.replace('env', 'lockstep or serial')}")
+    name = {True: "chunked", False: "lockstep or serial"}
+    kinds = {name[isinstance(p, dict) and "torch_rng" in p] for p in parts}
+    if len(parts) != workers or kinds - {name[chunked]}:
+        saved = " ".join(sorted(kinds) + ["worker"]) if kinds else "no"
+        raise ValueError(f"the saved env state is of {len(parts)} {saved} process(es); this "
+                         f"run has {workers} {name[chunked]} worker process(es)")
 
 
 class SharedArrays:
@@ -194,8 +194,10 @@ class WorkerPool:
 
     def _died(self, k: int):
         self._procs[k].join(timeout=5)
-        raise RuntimeError(f"env worker process {k} exited (exit code {self._procs[k].exitcode}"
-                           f"; its error is above)") from None
+        code = self._procs[k].exitcode
+        raise RuntimeError(f"env worker process {k} exited ("
+                           f"{'still closing' if code is None else f'exit code {code}'}; its "
+                           f"error is above)") from None
 
     def _replies(self) -> list:
         """One reply per worker; a worker that died (its traceback is on stderr above) is a

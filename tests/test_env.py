@@ -500,7 +500,7 @@ def test_repartition_deals_saved_levels_by_kind_over_other_parts():
     ("scene: {physics: {time_stepp: 0.01}}", "time_stepp"),
     ("scene: {physics: {contact_model: soft}}", "contact_model 'soft'"),
     ("rewards: {stall: -1.0", "--set overrides"),  # malformed YAML
-    ("rewards: {task: .nan}", "task: nan"),
+    ("rewards: {task: .nan}", "rewards.task (a weight; 0 = off) must be finite"),
     ("num_envs: 0", "num_envs must be an integer >= 1"),
     ("history_length: 0", "history_length"),
     ("control_dt: -0.02", "control_dt must be finite > 0.0"),
@@ -702,6 +702,13 @@ def test_every_kind_gets_envs_or_the_config_is_refused():
     kinds = [k for k in GENERATORS if k != "course"]
     assert len(kinds_without_envs(kinds, [4])) == 6
     assert kinds_without_envs(kinds, [28, 28]) == []
+    from training.train import TrainRunConfig
+    from pathlib import Path
+    yaml_path = Path(__file__).resolve().parents[1] / "training" / "configs" / "teacher.yaml"
+    teacher = load_config(TrainRunConfig, yaml_path).env.curriculum
+    assert kinds_without_envs(teacher.kinds, [28, 28], teacher.weights()) == []
+    assert kinds_without_envs(teacher.kinds, [8] * 7, teacher.weights()) == ["flat",
+                                                                             "log_bridge"]
     cfg = small_config(num_envs=4, kinds=kinds)
     with pytest.raises(ValueError, match="get no env.*raise num_envs") as e:
         SerialVecEnv(cfg)

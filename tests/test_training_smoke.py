@@ -542,7 +542,7 @@ def test_resume_is_exact_with_the_drake_env(tmp_path, workers):
 
 
 @pytest.mark.parametrize("change, culprit", [
-    ("{teacher: {policy: {actor_hidden: [16, 16]}}}", "networks of another shape"),
+    ("{teacher: {policy: {actor_hidden: [16, 16]}}}", "networks that do not fit"),
     ("{env: {history_length: 5}}", "history"),
     (None, "not a leeps_drake teacher checkpoint"),  # a torn last.pt
 ])

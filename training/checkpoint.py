@@ -35,6 +35,8 @@ FORMAT = "leeps_drake"
 FORMAT_VERSION = 1
 KINDS = ("teacher", "student")
 _NDARRAY_TAG = "__ndarray__"
+_UMASK = os.umask(0o022)  # read once (setting it is process-wide), and put back
+os.umask(_UMASK)
 
 
 def _encode(obj: Any) -> Any:
@@ -73,9 +75,7 @@ def save_checkpoint(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path
     path.parent.mkdir(parents=True, exist_ok=True)
     data = _encode({**payload, "format": FORMAT, "format_version": FORMAT_VERSION})
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)  # as open() would create it (mkstemp makes it 0600)
+    os.fchmod(fd, 0o666 & ~_UMASK)  # as open() would create it (mkstemp makes it 0600)
     try:
         with os.fdopen(fd, "wb") as f:
             torch.save(data, f)

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from leeps_drake.config import check, check_number
+from leeps_drake.checks import check, check_number
 from leeps_drake.policies.actor_critic import TeacherActorCritic
 from leeps_drake.policies.adaptation import AdaptationModule
 from leeps_drake.policies.estimator import Estimator

@@ -311,8 +311,9 @@ class OnPolicyRunner:
             if self.adaptation is not None:
                 self.adaptation.load_state_dict(model["adaptation"])
         except (RuntimeError, KeyError) as e:  # torch lists every mismatched tensor
-            raise ValueError(f"{path} holds networks of another shape than this config's "
-                             f"({str(e).splitlines()[-1].strip() or type(e).__name__})") from None
+            raise ValueError(f"{path} holds networks that do not fit this config's (another "
+                             f"shape, or a module it lacks: "
+                             f"{str(e).splitlines()[-1].strip() or type(e).__name__})") from None
         self.ppo.load_state_dict(payload["optimizer"])
         if self.normalizer is not None:
             self.normalizer.load_state_dict(payload["normalizer"])

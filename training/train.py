@@ -32,7 +32,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
     sys.path.insert(0, str(REPO))
 
-from leeps_drake.config import check_number, dump_config, load_config  # noqa: E402
+from leeps_drake.checks import check_number  # noqa: E402
+from leeps_drake.config import dump_config, load_config  # noqa: E402
 from leeps_drake.env import EnvConfig  # noqa: E402
 from leeps_drake.malloc import check as check_malloc  # noqa: E402
 from leeps_drake.malloc import describe as describe_malloc  # noqa: E402

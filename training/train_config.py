@@ -3,7 +3,7 @@ next to their modules). A run's resolved config is embedded in every checkpoint.
 
 from dataclasses import dataclass, field
 
-from leeps_drake.config import check_number
+from leeps_drake.checks import check_number
 from leeps_drake.policies.actor_critic import PolicyConfig
 from leeps_drake.policies.adaptation import AdaptationConfig
 from leeps_drake.policies.estimator import EstimatorConfig

@@ -19,7 +19,7 @@ import torch
 from torch import nn
 from torch.distributions import Normal
 
-from leeps_drake.config import check_number
+from leeps_drake.checks import check_number
 from leeps_drake.policies.encoders import (
     EncoderConfig, GroupEncoder, apex_encoder_config, factor_encoder_config, group_size, mlp,
     scan_encoder_config)

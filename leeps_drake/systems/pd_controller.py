@@ -12,6 +12,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, Saturation
 
+from leeps_drake.checks import check_number
 from leeps_drake.robot import DEFAULT_Q, Q_LOWER, Q_UPPER
 
 
@@ -25,10 +26,8 @@ class PdConfig:
     action_clip: float = 4.8  # [action units] |a| limit (EP: 1.2 rad / 0.25)
 
     def validate(self):
-        for name, low in (("kp", 0.0), ("kd", 0.0), ("action_scale", 0.0), ("action_clip", 0.0)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and low < v < float("inf")):
-                raise ValueError(f"scene.pd.{name} must be finite > {low}, got {v!r}")
+        for name in ("kp", "kd", "action_scale", "action_clip"):
+            check_number(f"scene.pd.{name}", getattr(self, name), low=0.0, low_open=True)
 
 
 def joint_targets(actions: np.ndarray, config: PdConfig, default_q: np.ndarray = DEFAULT_Q,

@@ -251,10 +251,12 @@ def check_kind_coverage(kinds: Sequence[str], part_sizes: Sequence[int],
     """A ValueError naming the kinds no env would train on (kinds_without_envs)."""
     missing = kinds_without_envs(kinds, part_sizes, weights)
     if missing:
-        raise ValueError(f"curriculum kind(s) {', '.join(missing)} get no env: each of "
-                         f"{len(part_sizes)} worker process(es) deals its {min(part_sizes)}-"
-                         f"{max(part_sizes)} envs over the {len(kinds)} kinds; raise num_envs "
-                         f"or drop kinds")
+        sizes = sorted(set(int(n) for n in part_sizes))
+        where = (f"{sizes[0]} envs" if len(part_sizes) == 1 else
+                 f"each of {len(part_sizes)} worker processes deals its "
+                 f"{' or '.join(map(str, sizes))} envs")
+        raise ValueError(f"curriculum kind(s) {', '.join(missing)} get no env: {where} over "
+                         f"the {len(kinds)} kinds; raise num_envs or drop kinds")
 
 
 def traversed_fraction(tile: Tile, start_xy, final_xy, target_xy=None) -> np.ndarray | float:
