@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from leeps_drake import observations as obs_mod
+from leeps_drake.config import validate as validate_config
 from leeps_drake import rewards as rew
 from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig,  # noqa: F401
                                     RandomizationConfig, TerminationConfig,
@@ -74,7 +75,7 @@ class LeepsEnv:
     num_actions = 12
 
     def __init__(self, config: EnvConfig, env_ids=None):
-        config.validate()
+        validate_config(config)  # every nested part (reward params, PD, physics, ...)
         self.cfg = config
         self.num_envs = n = config.num_envs
         # Global env ids keep seeds distinct across worker processes.

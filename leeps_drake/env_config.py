@@ -197,9 +197,6 @@ class EnvConfig:
 
     def validate(self):
         rew.check_weights(self.rewards)
-        self.curriculum.validate()
-        self.randomization.validate()
-        self.termination.validate()
         check_number("num_envs", self.num_envs, low=1, integer=True)
         check_number("control_dt", self.control_dt, low=0.0, low_open=True)
         check_number("episode_length", self.episode_length, low=0.0, low_open=True)

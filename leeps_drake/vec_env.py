@@ -15,6 +15,7 @@ from multiprocessing import shared_memory
 
 import numpy as np
 
+from leeps_drake.config import validate as validate_config
 from leeps_drake.env import EnvConfig, LeepsEnv
 from leeps_drake.episode_info import merge_episode_infos, merge_logs
 from leeps_drake.symmetry import mirror_spec
@@ -50,7 +51,7 @@ class SerialVecEnv(LeepsEnv):
     """All envs in this process."""
 
     def __init__(self, config: EnvConfig, env_ids=None):
-        config.validate()
+        validate_config(config)
         check_covered(config, [np.arange(config.num_envs)])
         super().__init__(config, env_ids)
 
@@ -256,7 +257,7 @@ class ProcessVecEnv(WorkerPool):
         return mirror_spec(self._probe)
 
     def __init__(self, config: EnvConfig, num_workers: int, malloc: str = "auto"):
-        config.validate()  # here, not first inside a worker
+        validate_config(config)  # here, not first inside a worker
         preload_for(malloc)  # a bad name or a missing tcmalloc fails before any allocation
         self.num_envs = config.num_envs
         self.parts = split_envs(config.num_envs, num_workers)
