@@ -591,3 +591,23 @@ def test_chunked_workers_all_restart_when_one_refuses_its_state(tmp_path):
             assert np.all(part["env"]["arrays"]["t"] <= T + 1e-9)
     finally:
         env.close()
+
+
+def test_a_worker_that_dies_is_named_in_one_line():
+    """Workers whose env cannot be built (here: an unknown terrain kind, past the learner's own
+    checks): the first command to them is a RuntimeError naming the worker, not an EOFError."""
+    import dataclasses
+    import functools
+
+    from leeps_drake.config import load_config
+    from leeps_drake.vec_env import leeps_env_factory
+    from training.train import TrainRunConfig, make_rollout_env
+    cfg = load_config(TrainRunConfig, SMOKE, "{workers: 2, rollout: chunked}")
+    broken = dataclasses.replace(cfg.env, curriculum=dataclasses.replace(
+        cfg.env.curriculum, kinds=["lava"]))
+    env = make_rollout_env(cfg, env_factory=functools.partial(leeps_env_factory, broken))
+    try:
+        with pytest.raises(RuntimeError, match=r"env worker process 0 exited \(exit code 1"):
+            env.curriculum_state()
+    finally:
+        env.close()
