@@ -611,3 +611,10 @@ def test_a_worker_that_dies_is_named_in_one_line():
             env.curriculum_state()
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("flag, value", [("--workers", "0"), ("--iterations", "-3")])
+def test_bad_command_line_numbers_are_one_line_and_write_nothing(tmp_path, flag, value):
+    with pytest.raises(SystemExit, match=f"train.py: error: {flag} must be an integer"):
+        train.main(["--config", str(SMOKE), "--run-dir", str(tmp_path / "r"), flag, value])
+    assert not (tmp_path / "r").exists()

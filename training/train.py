@@ -108,8 +108,10 @@ def resolve(args) -> tuple[TrainRunConfig, Path]:
             raise SystemExit(f"train.py: error: {run_dir} already holds a run; pass --resume "
                              f"{run_dir} or another --run-dir")
     if args.workers is not None:
+        check_number("--workers", args.workers, low=1, integer=True)
         cfg = dataclasses.replace(cfg, workers=args.workers)
     if args.iterations is not None:
+        check_number("--iterations", args.iterations, low=0, integer=True)
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
     return cfg, run_dir
 
