@@ -618,3 +618,16 @@ def test_bad_command_line_numbers_are_one_line_and_write_nothing(tmp_path, flag,
     with pytest.raises(SystemExit, match=f"train.py: error: {flag} must be an integer"):
         train.main(["--config", str(SMOKE), "--run-dir", str(tmp_path / "r"), flag, value])
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("args, culprit", [
+    (["--kinds", "lava"], "unknown terrain kind(s) lava in --kinds"),
+    (["--difficulties", "0,2"], "--difficulties must be"),
+    (["--difficulties", "easy"], "--difficulties must be a comma list"),
+    (["--episodes", "0"], "--episodes must be an integer >= 1"),
+])
+def test_evaluate_refuses_bad_arguments_in_one_line(smoke_run, args, culprit):
+    with pytest.raises(SystemExit) as e:
+        evaluate_mod.main(["--policy", str(smoke_run / "last.pt")] + args)
+    assert str(e.value).startswith("evaluate.py: error:") and culprit in str(e.value)
+    assert "\n" not in str(e.value)

@@ -201,7 +201,9 @@ def main(argv=None):
                     help="YAML merged over the checkpoint's env config (EnvConfig keys; "
                          "num_envs, seed and curriculum are set by the evaluation)")
     args = ap.parse_args(argv)
+    from leeps_drake.checks import check_number
     from leeps_drake.systems.policy import load_policy_checkpoint
+    from leeps_drake.terrain.generators import GENERATORS
     if not args.policy.is_file():
         raise SystemExit(f"evaluate.py: error: policy file {args.policy} does not exist")
     try:
@@ -211,7 +213,22 @@ def main(argv=None):
     trained = {"iteration": ckpt.iteration, "samples": ckpt.samples}
     print(f"{args.policy}: iteration {trained['iteration']}, {trained['samples']} samples")
     kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
-    diffs = [float(d) for d in args.difficulties.split(",")]
+    try:  # the whole grid's arguments, before its first cell runs
+        try:
+            diffs = [float(d) for d in args.difficulties.split(",")]
+        except ValueError:
+            raise ValueError(f"--difficulties must be a comma list of numbers in [0, 1], got "
+                             f"{args.difficulties!r}") from None
+        for d in diffs:
+            check_number("--difficulties", d, low=0.0, high=1.0)
+        check_number("--episodes", args.episodes, low=1, integer=True)
+        check_number("--num-envs", args.num_envs, low=1, integer=True)
+        unknown = [k for k in kinds if k not in GENERATORS]
+        if unknown:
+            raise ValueError(f"unknown terrain kind(s) {', '.join(unknown)} in --kinds; known: "
+                             f"{', '.join(GENERATORS)}")
+    except ValueError as e:
+        raise SystemExit(f"evaluate.py: error: {e}")
     rows, episode_rows = [], []
     print("| kind | difficulty | episodes | success | traversed | median distance (m) | ended |\n"
           "|---|---|---|---|---|---|---|")
