@@ -131,6 +131,7 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None, help="write every episode's trace (JSON)")
     args = ap.parse_args(argv)
     from leeps_drake.systems.policy import load_policy_checkpoint
+    from leeps_drake.checks import check_number
     from leeps_drake.terrain.generators import GENERATORS
     if not args.policy.is_file():
         raise SystemExit(f"trace.py: error: policy file {args.policy} does not exist")
@@ -138,6 +139,9 @@ def main(argv=None):
         raise SystemExit(f"trace.py: error: unknown terrain kind {args.kind!r}; known: "
                          f"{', '.join(GENERATORS)}")
     try:
+        check_number("--difficulty", args.difficulty, low=0.0, high=1.0)
+        check_number("--episodes", args.episodes, low=1, integer=True)
+        check_number("--num-envs", args.num_envs, low=1, integer=True)
         ckpt = load_policy_checkpoint(args.policy)
     except ValueError as e:
         raise SystemExit(f"trace.py: error: {e}")
