@@ -23,8 +23,8 @@ import time
 import numpy as np
 
 from leeps_drake import observations as obs_mod
-from leeps_drake.config import validate as validate_config
 from leeps_drake import rewards as rew
+from leeps_drake.config import validate as validate_config
 from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig,  # noqa: F401
                                     RandomizationConfig, TerminationConfig,
                                     default_reward_weights, env_grid)
