@@ -54,7 +54,8 @@ class BatchedEnv(Protocol):
     Optional, for an exact resume (the runner checks with hasattr): ``state_dict() -> dict`` and
     ``load_state_dict(state: dict) -> None``, the env's full state (RNG, episode clocks,
     curriculum). The dict may hold numpy arrays, python scalars, strings, lists and dicts.
-    Without them, a resumed run resets the env.
+    Without them, a resumed run resets the env; so does one whose load_state_dict raises
+    ValueError (a state that does not fit this env: the runner prints why and goes on).
     """
 
     num_envs: int
