@@ -86,8 +86,10 @@ env:
     max_stance: 0.5
     min_swing: 0.15
     soft_dof_pos_limit: 0.9
+    edge_threshold: 0.1
   randomization:
     added_mass: [0.0, 3.0]
+    added_mass_inertia: scaled
     motor_strength: [0.8, 1.2]
     friction: [0.6, 1.5]
     latency_steps: [0, 1]
@@ -224,7 +226,7 @@ teacher:
       adaptation_learning_rate: 0.001
       adaptation_epochs: 5
       adaptation_mini_batches: 4
-iterations: 100000
+iterations: 150000
 workers: 2
 rollout: chunked
 malloc: auto
