@@ -187,8 +187,11 @@ def dump_config(cfg) -> str:
 
 
 def save_config(cfg, run_dir: str | Path, name: str = "config.yaml") -> Path:
+    """Writes cfg's YAML to run_dir/name atomically (a temporary file, then os.replace)."""
     path = Path(run_dir) / name
-    path.write_text(dump_config(cfg))
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(dump_config(cfg))
+    os.replace(tmp, path)
     return path
 
 

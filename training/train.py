@@ -33,7 +33,7 @@ if str(REPO) not in sys.path:  # `python training/train.py` from a checkout
     sys.path.insert(0, str(REPO))
 
 from leeps_drake.checks import check_number  # noqa: E402
-from leeps_drake.config import dump_config, load_config  # noqa: E402
+from leeps_drake.config import dump_config, load_config, save_config  # noqa: E402
 from leeps_drake.env import EnvConfig  # noqa: E402
 from leeps_drake.malloc import check as check_malloc  # noqa: E402
 from leeps_drake.malloc import describe as describe_malloc  # noqa: E402
@@ -151,7 +151,7 @@ def main(argv=None):
         # Only a run that starts or resumes records its config and command: a failed resume
         # leaves the run directory as it was.
         run_dir.mkdir(parents=True, exist_ok=True)
-        _write_atomically(run_dir / "config.yaml", text)
+        save_config(cfg, run_dir)
         with open(run_dir / "commands.txt", "a") as f:
             f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
         # SIGTERM (kill PID) ends the run after the current iteration, with last.pt written.
@@ -164,12 +164,6 @@ def main(argv=None):
                   f"{run_dir}", flush=True)
     finally:
         env.close()
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def make_rollout_env(cfg: TrainRunConfig, env_factory=None):
