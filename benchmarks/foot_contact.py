@@ -41,10 +41,11 @@ if str(REPO) not in sys.path:
 import leeps_drake.env as env_module  # noqa: E402
 from leeps_drake import observations as obs_mod  # noqa: E402
 from leeps_drake.env import LeepsEnv  # noqa: E402
+from leeps_drake.env_instance import BODY_CONTACT_FORCE, FOOT_SLOTS  # noqa: E402
 from leeps_drake.robot import CALF_NAMES, FOOT_RADIUS  # noqa: E402
 from leeps_drake.systems.scan_dots import sample_maps  # noqa: E402
 
-FOOT_SLOTS = 4  # EnvWorld._slot: (robot, j), j < 4 a foot, 4 the trunk, 5 a thigh or calf
+# EnvWorld._slot: (robot, j), j < FOOT_SLOTS a foot, FOOT_SLOTS the trunk, + 1 a thigh or calf
 
 
 def kind_levels(state: dict) -> dict[str, int]:
@@ -102,7 +103,7 @@ class Tally:
                 if j < FOOT_SLOTS:
                     feet[k][j] = feet[k].get(j, 0) + 1
                     self.depths.append(info.point_pair().depth)
-                else:
+                elif np.linalg.norm(info.contact_force()) > BODY_CONTACT_FORCE:  # as the env
                     body[k] = True
                 if b in calf:
                     calf_legs[k].add(calf[b][1])

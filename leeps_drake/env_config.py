@@ -191,7 +191,8 @@ class EnvConfig:
     # alone leave a residual above contact_tolerance [N] (a trunk, thigh or calf touching) is
     # read from ContactResults. So a body contact carrying less than about that force goes
     # unseen (no termination, no collision penalty). exact_contacts: always read
-    # ContactResults (every touching pair counts; ~25 us more per env-step).
+    # ContactResults (a body pair counts above env_instance.BODY_CONTACT_FORCE, 0.1 N; ~25 us
+    # more per env-step).
     contact_tolerance: float = 0.25
     exact_contacts: bool = False
 

@@ -49,6 +49,13 @@ _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in 
 
 # Contact slots returned by EnvWorld.read_contacts.
 FOOT_SLOTS = 4
+# [N] A trunk, thigh or calf pair in ContactResults counts as contact only above this force.
+# ContactResults lists every penetrating pair, also those the contact solve gives no force
+# (separating, 5-10 mm deep: about half of all body pairs under random actions on stairs, rough
+# and slope), and the generalized-force estimate (contacts.py) cannot see those; so they flagged
+# a body contact only when something else sent the env to the exact read. Extreme-parkour counts
+# a collision above 0.1 N too.
+BODY_CONTACT_FORCE = 0.1
 ROBOT_SPACING = 8.0  # [m] along +y between the robots (and tiles) of a world
 NQ, NV = 19, 18  # one robot's positions [quat wxyz, xyz, joints] and velocities [w, v, joints]
 
@@ -421,8 +428,8 @@ class EnvWorld:
     def read_contacts(self, k: int, foot_force: np.ndarray, body_contact: np.ndarray) -> None:
         """Fills foot_force (4, 3) [N] (force on each of robot k's feet, world frame) and
         body_contact (2,): [its trunk touches something, a thigh or calf touches something],
-        from the ContactResults of the physics step about to be taken (every touching pair
-        counts). LeepsEnv reads this only for envs
+        from the ContactResults of the physics step about to be taken (a body pair counts if it
+        carries more than BODY_CONTACT_FORCE). LeepsEnv reads this only for envs
         whose generalized contact forces the feet alone do not explain (contacts.py)."""
         self.read_contacts_of([k], foot_force[None], body_contact[None])
 
@@ -436,6 +443,7 @@ class EnvWorld:
         body_contact[:] = False
         results = self._contact_port.Eval(self.plant_context)
         slot = self._slot
+        loaded = BODY_CONTACT_FORCE ** 2
         for c in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(c)
             sa, sb = slot[int(info.bodyA_index())], slot[int(info.bodyB_index())]
@@ -443,14 +451,17 @@ class EnvWorld:
             rb = None if sb is None else row[sb[0]]
             if ra is None and rb is None:
                 continue
-            if rb is not None and sb[1] < FOOT_SLOTS:
-                foot_force[rb, sb[1]] += info.contact_force()
-            elif ra is not None and sa[1] < FOOT_SLOTS:
-                foot_force[ra, sa[1]] -= info.contact_force()
-            if ra is not None and sa[1] >= FOOT_SLOTS:
-                body_contact[ra, sa[1] - FOOT_SLOTS] = True
-            if rb is not None and sb[1] >= FOOT_SLOTS:
-                body_contact[rb, sb[1] - FOOT_SLOTS] = True
+            f = info.contact_force()  # on body B, world frame
+            if rb is not None:
+                if sb[1] < FOOT_SLOTS:
+                    foot_force[rb, sb[1]] += f
+                elif f.dot(f) > loaded:
+                    body_contact[rb, sb[1] - FOOT_SLOTS] = True
+            if ra is not None:
+                if sa[1] < FOOT_SLOTS:
+                    foot_force[ra, sa[1]] -= f
+                elif f.dot(f) > loaded:
+                    body_contact[ra, sa[1] - FOOT_SLOTS] = True
 
 
 class EnvRobot:

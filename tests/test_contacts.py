@@ -155,6 +155,81 @@ def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
     np.testing.assert_allclose(env.foot_force[0], exact.foot_force[0])  # env 0 read exactly
 
 
+
+def test_a_body_pair_that_carries_no_force_is_not_a_contact():
+    """ContactResults lists every penetrating pair, also one the contact solve gives no force
+    (here the legs of a robot on its side lifting off at 1 m/s); such a pair is no body contact,
+    as the generalized-force estimate cannot see it either."""
+    from leeps_drake.env_instance import FOOT_SLOTS
+    env = LeepsEnv(EnvConfig(num_envs=2, terrain_pool_size=8, exact_contacts=True))
+    env.reset()
+    for _ in range(3):
+        env.step(np.zeros((2, 12)))
+    inst = env.instances[0]
+    c = np.cos(np.pi / 4)
+    flags = []
+    for vz in (0.0, 1.0):
+        place_base(env, 0, env.q_full[0, 4:6], z=0.12, quat_wxyz=[c, c, 0.0, 0.0],
+                   v_base=(0.0, 0.0, 0.0, 0.0, 0.0, vz))  # roll pi/2, legs 3-4 cm deep
+        ff, bc = np.zeros((4, 3)), np.zeros(2, bool)
+        inst.read_contacts(ff, bc)
+        results = inst.world._contact_port.Eval(inst.world.plant_context)
+        leg_forces = []
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            for b in (info.bodyA_index(), info.bodyB_index()):
+                s = inst.world._slot[int(b)]
+                if s is not None and s[0] == inst.k and s[1] >= FOOT_SLOTS:
+                    leg_forces.append(np.linalg.norm(info.contact_force()))
+        assert leg_forces and not bc[0]  # thighs or calves penetrate, the trunk does not
+        flags.append((bc[1], max(leg_forces)))
+    assert flags[0][0] and flags[0][1] > 10.0  # at rest the legs carry the robot
+    assert not flags[1][0] and flags[1][1] == 0.0  # lifting off: pairs, but no force
+
+
+def test_leg_jacobians_match_drakes_at_the_contact_point():
+    """leg_jacobians with the env's contact point (foot centre - r z_W) against Drake's
+    translational Jacobian in a 2-robot world with random joints and base orientations, and
+    the base columns the module docstring assumes (v = [w_WB, v_WB] in the world frame)."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+    from leeps_drake.config import SceneConfig
+    from leeps_drake.env_instance import NQ, NV, EnvWorld, standing_q
+    from leeps_drake.robot import FOOT_RADIUS
+    rng = np.random.default_rng(0)
+    world = EnvWorld(SceneConfig(), [1, 1])
+    plant, ctx = world.plant, world.plant_context
+    for k in range(2):
+        q = standing_q([0.1, 0.2, 0.5], 0.3, DEFAULT_Q + rng.uniform(-0.3, 0.3, 12))
+        quat = rng.normal(size=4)
+        q[0:4] = quat / np.linalg.norm(quat)
+        world.set_state(k, q, np.zeros(NV))
+    state = np.zeros((2, NQ + NV))
+    world.read_state(state)
+    for k in range(2):
+        handles = world.handles[k]
+        R = quat_to_matrix(state[k, None, 0:4])[0]
+        np.testing.assert_allclose(R, handles.base_body.EvalPoseInWorld(ctx).rotation().matrix(),
+                                   atol=1e-12)
+        offset = -FOOT_RADIUS * R[2]  # world -z, in the base frame
+        J_legs = leg_jacobians(state[k, None, 7:NQ], offset[None, None, :])[0]
+        p_WB = handles.base_body.EvalPoseInWorld(ctx).translation()
+        feet_b = foot_positions_base(state[k, None, 7:NQ])[0]
+        v_cols = world._gather[k, NQ:] - plant.num_positions()
+        for j, foot in enumerate(handles.foot_bodies):
+            X_WF = foot.EvalPoseInWorld(ctx)
+            np.testing.assert_allclose(R @ feet_b[j] + p_WB, X_WF.translation(), atol=1e-12)
+            p_F = X_WF.rotation().inverse().multiply(np.array([0.0, 0.0, -FOOT_RADIUS]))
+            J = plant.CalcJacobianTranslationalVelocity(
+                ctx, JacobianWrtVariable.kV, foot.body_frame(), p_F, plant.world_frame(),
+                plant.world_frame())[:, v_cols]
+            r = R @ (feet_b[j] + offset)  # base origin -> contact point, world frame
+            np.testing.assert_allclose(J[:, 0:3], -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]],
+                                                             [-r[1], r[0], 0]]), atol=1e-12)
+            np.testing.assert_allclose(J[:, 3:6], np.eye(3), atol=1e-12)
+            expected = np.zeros((3, 12))
+            expected[:, 3 * j:3 * j + 3] = R @ J_legs[j]
+            np.testing.assert_allclose(J[:, 6:], expected, atol=1e-12)
+
 def floor_worlds(time_step: float, count: int, base_z: float) -> list:
     """`count` EnvWorlds of 2 robots without tiles at physics dt `time_step`, each robot in the
     pit at rest with its base `base_z` above the floor (z = -1)."""
