@@ -242,7 +242,9 @@ class LeepsEnv:
         self.solver_failures += int(failed.sum())
         done, time_out, rewards = self._evaluate(actions, applied, failed)
         self.last_action[:] = actions
-        infos = {"time_outs": time_out, "episode": {}, "log": {}}
+        # What the learner bootstraps: time-outs if the config says so, broken episodes always.
+        cut = time_out if cfg.termination.bootstrap_time_outs else self._causes[0]
+        infos = {"time_outs": cut, "episode": {}, "log": {}}
         ended = np.flatnonzero(done)
         t4 = time.perf_counter()
         if len(ended):

@@ -83,6 +83,14 @@ class TerminationConfig:
     # A trunk touching the terrain ends the episode (legged_gym). False: it does not (EP, whose
     # climbs brush the trunk over a barrier's edge); the trunk_collision reward term prices it.
     trunk_contact: bool = True
+    # Whether an episode's time-out is flagged in infos["time_outs"] (the value bootstrap of
+    # rsl_rl and legged_gym; Gymnasium's `truncated`). Every actor and critic input here holds
+    # the time left (proprio.time_left), so the 8 s limit is part of the task and a time-out is
+    # a terminal state: bootstrapping it gives the last state the value r / (1 - gamma) of its
+    # own reward (runs/teacher2's critic: V 7.7 at 0.0025 s left against 4.4 at 1 s), the last
+    # step's reward ~100 times its weight. False: only broken episodes (a solver failure, a
+    # non-finite state) are flagged. runs/teacher2 trained with True (teacher.yaml).
+    bootstrap_time_outs: bool = False
 
     def validate(self):
         for name in ("max_roll", "max_pitch", "lateral_margin"):

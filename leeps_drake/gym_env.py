@@ -5,9 +5,11 @@
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 terminated: the episode ended by a failure (fall, trunk contact unless
-`termination.trunk_contact` is false, off course); truncated: the 8 s time limit, or a broken
-simulation (a solver failure or a non-finite state: not the policy's doing), whose last
-observation has its non-finite entries replaced within the observation space. Unlike the
+`termination.trunk_contact` is false, off course) or at the 8 s time limit, which the
+observations show (time_left: part of the task); truncated: a broken simulation (a solver
+failure or a non-finite state: not the policy's doing), whose last observation has its
+non-finite entries replaced within the observation space, and the time limit too with
+`termination.bootstrap_time_outs`. Unlike the
 batched LeepsEnv, which resets a finished env inside `step`, this wrapper returns the episode's
 last observation and waits for `reset()`, as Gymnasium requires. The step that ends an episode
 has `info["leeps_episode"]`, the episode's summary (success, traversed, per-term reward sums,

@@ -134,15 +134,20 @@ def test_observation_shapes_and_documented_layouts():
     np.testing.assert_allclose(obs["proprio"][:, PROPRIO["time_left"]], 1.0 - DT / 8.0)
 
 
-def test_time_out_at_8_s_is_flagged_with_an_episode_summary():
-    env = LeepsEnv(small_config())
+@pytest.mark.parametrize("bootstrap", [False, True])
+def test_time_out_at_8_s_is_flagged_with_an_episode_summary(bootstrap):
+    cfg = small_config()
+    cfg.termination.bootstrap_time_outs = bootstrap
+    env = LeepsEnv(cfg)
     env.reset()
     zero = np.zeros((2, 12))
     for _ in range(399):
         _, _, done, infos = env.step(zero)
         assert not done.any()
     _, _, done, infos = env.step(zero)
-    assert done.all() and infos["time_outs"].all()
+    # A time-out ends the episode; the learner bootstraps it only if asked (the time left is
+    # an input: by default the 8 s limit is part of the task).
+    assert done.all() and (infos["time_outs"] == bootstrap).all()
     ep = infos["episode"]
     assert ep["length_s"] == pytest.approx(8.0)
     assert ep["success"] == 0.0 and ep["traversed"] < 0.1  # stood near the start
@@ -164,7 +169,7 @@ def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(mon
     env.curriculum.levels[:] = 2
     monkeypatch.setattr(env.worlds[0], where, lambda *args: False)
     _, r, done, infos = env.step(np.zeros((2, 12)))
-    assert done.all() and infos["time_outs"].all()  # bootstrapped, not a failure
+    assert done.all() and infos["time_outs"].all()  # bootstrapped (with time-outs or not)
     assert infos["episode"]["rew_termination"] == 0.0
     assert [END_REASONS[k] for k in env.last_end_reason] == ["broken"] * 2
     assert infos["episode"]["end/broken"] == 1.0
@@ -327,7 +332,7 @@ def test_traversal_past_60_percent_promotes_the_terrain_level():
     place_base(env, 0, env.start_xy[0] + 0.75 * line)  # 75 % of the course
     place_base(env, 1, env.goal[1, :2])  # at the target
     _, _, done, infos = env.step(np.zeros((3, 12)))  # env 2 stays at its start
-    assert done.all() and infos["time_outs"].all()
+    assert done.all() and not infos["time_outs"].any()  # time-outs, not bootstrapped
     np.testing.assert_array_equal(env.curriculum.levels, [1, 1, 0])
     ep = infos["episode"]
     assert ep["success"] == pytest.approx(1 / 3)

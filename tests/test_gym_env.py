@@ -70,14 +70,18 @@ def test_flatten_and_obs_groups():
         make(obs_groups=("proprio", "depth"))
 
 
-def test_time_out_is_truncated_and_waits_for_reset():
-    env = make()
+@pytest.mark.parametrize("bootstrap", [False, True])
+def test_time_out_ends_the_episode_and_waits_for_reset(bootstrap):
+    cfg = EnvConfig(num_envs=1, terrain_pool_size=8, curriculum=CurriculumConfig(kinds=["flat"]))
+    cfg.termination.bootstrap_time_outs = bootstrap
+    env = LeepsGymEnv(cfg)
     env.reset(seed=0)
     for _ in range(399):
         _, _, terminated, truncated, info = env.step(np.zeros(12))
         assert not (terminated or truncated)
     obs, _, terminated, truncated, info = env.step(np.zeros(12))
-    assert truncated and not terminated
+    # The time left is observed: the limit is part of the task unless told otherwise.
+    assert (truncated, terminated) == ((True, False) if bootstrap else (False, True))
     ep = info["leeps_episode"]
     assert ep["success"] == 0.0 and "traversed" in ep and ep["end/time_out"] == 1.0
     assert not any(k.startswith("n/") for k in ep)

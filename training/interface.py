@@ -33,8 +33,9 @@ class BatchedEnv(Protocol):
     """N environments stepped together on numpy arrays, auto-resetting on done.
 
     `step` infos:
-      * ``infos["time_outs"]``: (N,) bool, the dones that are time-outs (the episode was cut, not
-        ended), where the learner bootstraps the value;
+      * ``infos["time_outs"]``: (N,) bool, the dones that were cut, not ended (a time-out the
+        policy cannot see coming, a broken episode), where the learner bootstraps the value
+        (LeepsEnv: ``termination.bootstrap_time_outs``);
       * ``infos["episode"]``: dict name -> float, means over the episodes that ended this step
         (empty when none ended), logged as ``Episode/<name>`` (e.g. per reward term); an entry
         ``n/<name>`` gives the number of episodes the mean of <name> is over (an env gives it

@@ -60,6 +60,11 @@ env:
     # the leg and PPO had no gradient to follow. The new term prices the excess (teacher.pt:
     # ~17 action units over 4 joints, ~-1.7 per second at -0.1) and vanishes once every mean
     # action moves its joint again.
+  # runs/teacher2 bootstraps time-outs (rsl_rl's rule), as it has from its first iteration;
+  # the default since 2026-12-25 is a terminal time-out, the time left being an input
+  # (env_config.TerminationConfig.bootstrap_time_outs).
+  termination:
+    bootstrap_time_outs: true
   reward_params:
     exploration_speed_cap: 1.2   # [m/s] (1.5 from iteration 18267 to 34892)
     # Iterations 44338-50991 ran with near_goal_exploration 0.5 (1 before and after), EP's
