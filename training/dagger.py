@@ -1,8 +1,8 @@
 """DAgger distillation of the teacher into the depth student (paper Sec. II-A, anchor_facts 8d).
 
 EP's scheme: the student drives the simulator from the first iteration (pure DAgger, beta = 0);
-the teacher labels every visited state with its action (from scan dots, and with the estimator's
-x^p_t and the adaptation latent, as the student would have them); after a window of
+the teacher labels every visited state with its action (from scan dots, with x^p_t as it acted
+in training (EP: the estimator's) and the adaptation latent, as the student would have it); after a window of
 `num_steps_per_window` steps one Adam step minimizes the paper's loss
 mean_t ||a_hat_t - a_t||^2 with backpropagation through time over the whole window; the GRU
 state carries over to the next window, detached.
@@ -36,7 +36,11 @@ class DaggerConfig:
     num_steps_per_window: int = 120  # [policy steps] per BPTT window and gradient step (5 x 24)
     learning_rate: float = 1e-3  # Adam
     max_grad_norm: float = 1.0
-    teacher_estimated_priv: bool = True  # labels use the estimator's x^p_t (EP)
+    # Labels use the estimator's x^p_t (True) or the true one (False); None: as the teacher
+    # acted in training (ppo.use_estimated_priv). EP's teacher acted on estimated states, so
+    # its labels use them; runs/teacher2's acted on true ones, and estimated ones moved its
+    # labels by 0.13 action units on average (p90 0.24; stairs and rough d = 0.5, best.pt).
+    teacher_estimated_priv: bool | None = None
     teacher_adapted_latent: bool = True  # labels use the adaptation latent z_hat (EP)
     train_adaptation: bool = True  # fine-tune the student's copy of phi (EP trains it)
     train_estimator: bool = False  # fine-tune the student's copy of the estimator
@@ -91,11 +95,13 @@ class DaggerTrainer:
         labels = torch.zeros(steps, n, env.num_actions)
         dones_buf = torch.zeros(steps, n, dtype=torch.bool)
         start_hidden = hidden.clone()
+        estimated = self.cfg.teacher_estimated_priv
+        if estimated is None:
+            estimated = teacher.config.ppo.use_estimated_priv
         with torch.inference_mode():
             for t in range(steps):
                 normalized = teacher.normalize(obs)
-                labels[t] = teacher.act(normalized,
-                                        estimated_priv=self.cfg.teacher_estimated_priv,
+                labels[t] = teacher.act(normalized, estimated_priv=estimated,
                                         adapted_latent=self.cfg.teacher_adapted_latent)
                 actions, hidden = self.student(normalized, hidden)
                 for g in groups:

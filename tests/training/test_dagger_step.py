@@ -77,3 +77,26 @@ def test_collect_update_and_student_checkpoint(tmp_path):
     step_obs = {g: x[0] for g, x in window.obs.items()}
     with torch.no_grad():
         torch.testing.assert_close(loaded(step_obs, hidden)[0], student(step_obs, hidden)[0])
+
+
+@pytest.mark.parametrize("use_estimated_priv", [False, True])
+def test_labels_use_the_privileged_state_the_teacher_acted_on(tmp_path, use_estimated_priv):
+    """By default a label is the teacher's action on x^p_t as it trained: the true one, or the
+    estimator's where the teacher's rollouts acted on it (EP)."""
+    torch.manual_seed(0)
+    env = ToyPointMassEnv(ENV)
+    cfg = toy_teacher_config(ENV, num_steps_per_env=4, hidden=16)
+    cfg.ppo.use_estimated_priv = use_estimated_priv
+    cfg.runner.print_progress = False
+    OnPolicyRunner(env, cfg, tmp_path).learn(1)
+    teacher = load_teacher(tmp_path / "last.pt")
+    student = StudentPolicy(teacher.actor_critic, env.obs_sizes, DEPTH,
+                            adaptation=teacher.adaptation, estimator=teacher.estimator)
+    trainer = DaggerTrainer(student, DaggerConfig(num_steps_per_window=1))
+    obs = env.reset()
+    normalized = teacher.normalize(obs)
+    window, _, _ = trainer.collect(env, teacher, obs, student.initial_hidden(env.num_envs))
+    expected = teacher.act(normalized, estimated_priv=use_estimated_priv)
+    other = teacher.act(normalized, estimated_priv=not use_estimated_priv)
+    torch.testing.assert_close(window.teacher_actions[0], expected)
+    assert not torch.allclose(expected, other)
