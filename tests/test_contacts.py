@@ -114,6 +114,7 @@ def test_env_foot_forces_match_contact_results(time_step):
         exact.step(a)
         # ContactResults reads (all of them in the twin) change no physics.
         np.testing.assert_array_equal(env.q_full, exact.q_full)
+        # (No body touches at these actions; a body contact's read: the robot on its side.)
         np.testing.assert_array_equal(env.body_contact, exact.body_contact)
         live = ~done  # a reset env's next read is the next episode's
         errors += list(np.abs(env.foot_force[live] - exact.foot_force[live]).max(axis=(1, 2)))
