@@ -44,9 +44,10 @@ together (the slower one's time counts); this process times the bare plant and t
 while both wait, over as many robot-steps as one process's chunk; in each round the children
 also run a busy loop, one alone and then both together: the machine's 2-core scaling in the
 same seconds (2 x alone time / together time).
-RSS: a fresh process builds n envs over every terrain kind (the course too) at the top level
-(the largest pools), steps them for 450 policy steps on random actions (episodes end and tiles change), and
-reports RSS after imports, the increase per env and the whole process per env.
+RSS: a fresh process builds n envs over every terrain kind (the course too; pools are sized per
+kind, so these are the largest), levels drawn from all ten, steps them for 450 policy steps on
+random actions (episodes end and tiles change), and reports RSS after imports, the increase per
+env and the whole process per env.
 --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
 from __future__ import annotations
@@ -407,8 +408,10 @@ def main():
                     help="the allocator of this process and every one it starts "
                     "(leeps_drake/malloc.py; auto: tcmalloc if installed)")
     args = ap.parse_args()
-    if args.rounds < 1 or args.chunk < 1 or min(args.envs) < 2:
-        ap.error("--rounds and --chunk must be >= 1 and every --envs >= 2")
+    if args.rounds < 1 or args.chunk < 1:
+        ap.error("--rounds and --chunk must be >= 1")
+    if any(n < 2 or n % 2 for n in args.envs):
+        ap.error("every --envs must be even and >= 2 (the 2-process lines split them in halves)")
     if args.kind not in TERRAIN_KINDS:
         ap.error(f"unknown terrain kind '{args.kind}' (known: {', '.join(TERRAIN_KINDS)})")
     reexec_with(args.malloc)  # the bare plants, the envs and the workers on one allocator
@@ -459,11 +462,12 @@ def main():
               f"{t['reset_total']:.2f}; env / the bare plant: {fmt(t['bare'])}, totals "
               f"{t['bare_total']:.2f}  (goal >= 1.8); the busy loop's 2-process scaling in "
               f"the same rounds {fmt(t['busy'])}")
-    kinds = CurriculumConfig(kinds=list(TERRAIN_KINDS), max_init_level=base.curriculum.num_levels - 1)
+    kinds = CurriculumConfig(kinds=list(TERRAIN_KINDS),
+                             max_init_level=base.curriculum.num_levels - 1)
     for n in args.envs:
         before, after, ended, pool = rss(ctx, dataclasses.replace(base, num_envs=n,
                                                                   curriculum=kinds), rss_steps)
-        print(f"RSS, {n} envs over every kind at the top level ({rss_steps} steps, "
+        print(f"RSS, {n} envs over every kind, levels 0-9 ({rss_steps} steps, "
               f"{ended} episodes ended, pools up to {pool} boxes): {before:.0f} MB after "
               f"imports, +{(after - before) / n:.1f} MB per env, the whole process "
               f"{after / n:.1f} MB per env  (goal <= 20)")

@@ -10,8 +10,9 @@ physics step, whose contacts SAP solves from the geometry there and ContactResul
 
 * "exact": the share of env-steps whose generalized contact forces the feet alone do not explain
   (contacts.py residual above the env's contact_tolerance), which LeepsEnv then reads from
-  ContactResults, split into "body" (ContactResults has a trunk, thigh or calf contact: the
-  fallback was needed) and "feet only" (a false alarm), and of the false alarms the share where a
+  ContactResults, split into "body" (ContactResults has a trunk, thigh or calf pair carrying
+  more than BODY_CONTACT_FORCE, as the env counts one: the fallback was needed; before
+  2026-12-25 any pair counted) and "feet only" (a false alarm), and of the false alarms the share where a
   foot touched two terrain pieces at once (layout.MAX_PIECE cuts; their contact normals are not
   vertical near a piece's end);
 * foot penetration: the depth Drake reports for every foot-terrain contact pair, and the height

@@ -45,8 +45,8 @@ from leeps_drake.terrain.heightmap import FLOOR_Z
 
 POOL_GROWTH = 16  # terrain pools grow in steps of this many boxes
 # Why an episode ended (LeepsEnv.last_end_reason indexes this): the time limit, a solver failure
-# or non-finite state ("broken", cut like a time-out), or the first true termination cause in
-# this order.
+# or non-finite state ("broken": cut, no penalty, bootstrapped), or the first true termination
+# cause in this order.
 END_REASONS = ("time_out", "broken", "body_contact", "tilt", "low_base", "off_course")
 
 
@@ -95,8 +95,8 @@ class LeepsEnv:
             thresholds=CurriculumThresholds(promote_failed=config.curriculum.promote_failed),
             weights=config.curriculum.weights(), level_jitter=config.curriculum.level_jitter)
         # Each pool sized up front for its env's kind: a pool that grows rebuilds the world, and
-        # the rebuilt worlds' memory stayed with the process (benchmarks/env_speed.py, 16 flat
-        # envs: +26.5 MB per env grown from 16 boxes to 32, +7.9 MB built with 32).
+        # the rebuilt worlds' memory stayed with the process (2026-12-17, 16 flat envs: +26.5 MB
+        # per env grown from 16 boxes to 32, +7.9 MB built with 32).
         pools = [max(config.terrain_pool_size, pool_size_for(self.curriculum.kind_of(i)))
                  for i in range(n)]
         self.worlds = [EnvWorld(config.scene, [pools[i] for i in p], depth,
@@ -441,7 +441,7 @@ class LeepsEnv:
         lateral = np.abs(line[:, 0] * rel[:, 1] - line[:, 1] * rel[:, 0]) / np.maximum(
             obs_mod.norm(line, axis=1), 1e-6)
         # A solver failure or a non-finite state is the simulator's fault, not the policy's: the
-        # episode is cut like a time-out (no penalty, no demotion) and counted.
+        # episode is cut (no penalty, no demotion, its value bootstrapped) and counted.
         broken = failed | ~np.logical_and.reduce(np.isfinite(self._qv), axis=1)
         # In END_REASONS[1:] order (broken, body_contact, tilt, low_base, off_course).
         self._causes = [broken, self._trunk_ends,

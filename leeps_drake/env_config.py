@@ -87,7 +87,7 @@ class TerminationConfig:
     # rsl_rl and legged_gym; Gymnasium's `truncated`). Every actor and critic input here holds
     # the time left (proprio.time_left), so the 8 s limit is part of the task and a time-out is
     # a terminal state: bootstrapping it gives the last state the value r / (1 - gamma) of its
-    # own reward (runs/teacher2's critic: V 7.7 at 0.0025 s left against 4.4 at 1 s), the last
+    # own reward (runs/teacher2's critic: V 7.7 with 0.02 s left against 4.4 with 8 s), the last
     # step's reward ~100 times its weight. False: only broken episodes (a solver failure, a
     # non-finite state) are flagged. runs/teacher2 trained with True (teacher.yaml).
     bootstrap_time_outs: bool = False

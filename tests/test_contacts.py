@@ -156,7 +156,6 @@ def test_a_robot_on_its_side_flags_its_legs_as_contact_results_do():
     np.testing.assert_allclose(env.foot_force[0], exact.foot_force[0])  # env 0 read exactly
 
 
-
 def test_a_body_pair_that_carries_no_force_is_not_a_contact():
     """ContactResults lists every penetrating pair, also one the contact solve gives no force
     (here the legs of a robot on its side lifting off at 1 m/s); such a pair is no body contact,
@@ -230,6 +229,7 @@ def test_leg_jacobians_match_drakes_at_the_contact_point():
             expected = np.zeros((3, 12))
             expected[:, 3 * j:3 * j + 3] = R @ J_legs[j]
             np.testing.assert_allclose(J[:, 6:], expected, atol=1e-12)
+
 
 def floor_worlds(time_step: float, count: int, base_z: float) -> list:
     """`count` EnvWorlds of 2 robots without tiles at physics dt `time_step`, each robot in the

@@ -159,7 +159,7 @@ def test_time_out_at_8_s_is_flagged_with_an_episode_summary(bootstrap):
 
 
 @pytest.mark.parametrize("where", ["begin_step", "generalized_contact_forces", "finish_step"])
-def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(monkeypatch, where):
+def test_a_solver_failure_cuts_the_world_bootstrapped_and_is_named_broken(monkeypatch, where):
     """A failure in any part of a world's control period: its first physics steps, the last
     step's contact solve (read first) or that step."""
     env = LeepsEnv(small_config())
@@ -178,7 +178,7 @@ def test_a_solver_failure_cuts_the_world_like_a_time_out_and_is_named_broken(mon
     np.testing.assert_array_equal(env.curriculum.levels, 2)
 
 
-def test_a_non_finite_state_is_cut_like_a_time_out_and_the_batch_goes_on(monkeypatch):
+def test_a_non_finite_state_is_cut_bootstrapped_and_the_batch_goes_on(monkeypatch):
     """NaN joint angles read back from a world (its feet's positions NaN too): that world's envs
     end as broken, the others step on, and the next step starts from a reset state."""
     cfg = small_config(num_envs=3)

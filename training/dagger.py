@@ -2,8 +2,8 @@
 
 EP's scheme: the student drives the simulator from the first iteration (pure DAgger, beta = 0);
 the teacher labels every visited state with its action (from scan dots, with x^p_t as it acted
-in training (EP: the estimator's) and the adaptation latent, as the student would have it); after a window of
-`num_steps_per_window` steps one Adam step minimizes the paper's loss
+in training (EP: the estimator's) and the adaptation latent, as the student would have it);
+after a window of `num_steps_per_window` steps one Adam step minimizes the paper's loss
 mean_t ||a_hat_t - a_t||^2 with backpropagation through time over the whole window; the GRU
 state carries over to the next window, detached.
 

@@ -142,9 +142,9 @@ class PolicySystem(LeafSystem):
             info = results.point_pair_contact_info(k)
             ia, ib = self._foot_index.get(info.bodyA_index()), self._foot_index.get(
                 info.bodyB_index())
-            if ib is not None:
+            if ib is not None:  # as EnvWorld.read_contacts_of: +f on body B, -f on A
                 forces[ib] += info.contact_force()
-            elif ia is not None:
+            if ia is not None:
                 forces[ia] -= info.contact_force()
         contact[0] = np.linalg.norm(forces, axis=1) > 1.0
         priv = np.zeros((1, obs_mod.PRIV_SIZE))

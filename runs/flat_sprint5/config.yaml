@@ -86,6 +86,7 @@ env:
     max_pitch: 1.5
     min_base_height: 0.08
     lateral_margin: 1.5
+    bootstrap_time_outs: true
   curriculum:
     kinds: [flat]
     num_levels: 10

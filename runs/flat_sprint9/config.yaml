@@ -99,6 +99,7 @@ env:
     min_base_height: 0.08
     lateral_margin: 1.5
     trunk_contact: true
+    bootstrap_time_outs: true
   curriculum:
     kinds: [flat]
     num_levels: 10

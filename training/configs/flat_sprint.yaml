@@ -24,6 +24,10 @@ env:
   termination:
     max_roll: 1.0
     trunk_contact: true
+    # Terminal time-outs (the default; teacher.yaml bootstraps them as runs/teacher2 trained):
+    # 90% after 0.85M samples against 80% after 0.74M and no 90% in 0.86M bootstrapped, on the
+    # same seeds (runs/flat_sprint21-22, one pair; runs/flat_sprint15-20 bootstrapped).
+    bootstrap_time_outs: false
 teacher:
   ppo:
     # 4e-4: 90% after 0.62M samples on two seed pairs, against 0.85M and 0.91M at 2e-4 (whose
