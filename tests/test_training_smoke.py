@@ -489,7 +489,7 @@ def test_promotion_sums_count_a_success_only_when_the_episode_ran_to_its_time_li
         promotion.group_success(tmp_path, "t", "g")
 
 
-def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path):
+def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path, monkeypatch):
     """The promotion suite on the smoke checkpoint (two one-episode groups): it writes what
     evaluate.py and training.gait write, skips groups already there, and the same policy under
     two tags is even in every group; a tag with no outputs is one clear error."""
@@ -516,6 +516,25 @@ def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path):
     with pytest.raises(SystemExit, match="promotion.py: error: no eval_c_goal32.json"):
         promotion.main(["--tag", "c", "--against", "a", "--dir", str(tmp_path),
                         "--compare-only"])
+    # Each file records its code; one of another iteration is not taken for this policy's.
+    assert set(json.loads((tmp_path / "eval_a_flat.json").read_text())["code"]) == {
+        "commit", "dirty", "paths"}
+    stale = json.loads((tmp_path / "eval_a_flat.json").read_text())
+    (tmp_path / "eval_c_flat.json").write_text(json.dumps({**stale, "iteration": 999}))
+    with pytest.raises(SystemExit, match="eval_c_flat.json holds iteration 999, not the poli"):
+        promotion.run_suite(policy, "c", tmp_path, suite=suite, gait_args=gait, num_envs=1)
+    # Groups compared must have run alike: the same seed, and env code not known to differ.
+    rough_b = tmp_path / "eval_b_rough.json"
+    kept = rough_b.read_text()
+    rough_b.write_text(json.dumps({**json.loads(kept), "seed": 7}))
+    with pytest.raises(ValueError, match="group rough: a ran with seed 123, b with 7"):
+        promotion.compare(tmp_path, "a", "b", suite=suite)
+    rough_b.write_text(kept)
+    monkeypatch.setattr(promotion, "same_code", lambda x, y: False)
+    with pytest.raises(ValueError, match="group flat: a and b ran on other env code"):
+        promotion.compare(tmp_path, "a", "b", suite=suite)
+    table, ok = promotion.compare(tmp_path, "a", "b", suite=suite, allow_code_change=True)
+    assert ok and "note: the groups flat, rough are not known" in table
 
 
 @pytest.mark.parametrize("workers", [1, 2])

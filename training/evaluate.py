@@ -11,8 +11,9 @@ runs to its time limit and the base ends within the env's success_radius (0.5 m)
 (since 2026-12-20; before, a fall next to the target counted too). Prints a markdown table (with the median
 final distance to the target and why episodes ended: the time limit, a broken simulation, or
 a termination cause) and writes JSON; --episodes-out adds one JSON line per episode (how, when
-and where it ended, peak speed and tilt, mean tilt, its randomization: EPISODE_FIELDS), the
-figures to find out why a terrain stalls. --set merges YAML over the checkpoint's env config, to evaluate
+and where it ended, peak speed and tilt, mean tilt, its randomization, its round and env:
+EPISODE_FIELDS), the figures to find out why a terrain stalls. The JSON records the code it ran
+(training/provenance.py: the commit, and whether the env code had uncommitted changes). --set merges YAML over the checkpoint's env config, to evaluate
 the same policy under other settings (e.g. "{scene: {physics: {time_step: 0.01}}}"); the
 evaluation sets num_envs, seed and the curriculum itself, and keys that change the observation
 sizes (control_dt, history_length, scan) do not fit the policy.
@@ -36,6 +37,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+
+from training.provenance import code_version  # noqa: E402
 
 EVAL_SEED = 123  # env seed of the first round of envs
 
@@ -78,8 +81,8 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             distance += env.last_distance[first].tolist()
             reasons += [END_REASONS[r] for r in env.last_end_reason[first]]
             if details is not None:
-                details += [tracker.row(env, i, kind, difficulty, END_REASONS)
-                            for i in np.flatnonzero(first)]
+                details += [{**tracker.row(env, i, kind, difficulty, END_REASONS),
+                             "round": round_, "env": int(i)} for i in np.flatnonzero(first)]
             finished |= done
         round_ += 1
     return {"kind": kind, "difficulty": difficulty, "episodes": len(successes),
@@ -113,6 +116,8 @@ EPISODE_FIELDS = {
     "motor_strength": "mean of its 12 motor strength scales",
     "latency": "[control steps] its action latency",
     "added_mass": "[kg] its added trunk mass",
+    "round": "its round of envs (env seed --seed + round)",
+    "env": "its env in that round: (round, env) pairs episodes across evaluations",
 }
 
 
@@ -253,8 +258,8 @@ def main(argv=None):
         args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
                                         "stochastic": args.stochastic,
                                         "num_envs": args.num_envs, "seed": args.seed,
-                                        "overrides": args.overrides, "results": rows},
-                                       indent=1))
+                                        "overrides": args.overrides, "code": code_version(),
+                                        "results": rows}, indent=1))
 
 
 if __name__ == "__main__":

@@ -32,6 +32,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from training.provenance import code_version  # noqa: E402
+
 GAIT_SEED = 123  # env seed, as training/evaluate.py's EVAL_SEED
 
 
@@ -150,7 +152,7 @@ def main(argv=None):
               f"{j['action_saturated']:.2f} | {j['beyond_soft_limit']:.2f} |")
     if args.out:
         args.out.write_text(json.dumps({"policy": str(args.policy), "iteration": ckpt.iteration,
-                                        **r}, indent=1))
+                                        "code": code_version(), **r}, indent=1))
 
 
 if __name__ == "__main__":

@@ -17,9 +17,14 @@ Runs in DIR, with `training/evaluate.py` (deterministic policy, 8 envs at a time
     gait_TAG                   flat ground, 8 episodes (not a group: printed beside)
 
 each as evaluate.py writes them (.json, .md, _episodes.jsonl). A group whose .json is already
-there is not run again, so an interrupted check goes on where it stopped. Then it prints, per
-group, the summed success of TAG and of AGAINST (read from the same files of that tag) and
-whether TAG is even or better in every group: the rule for promoting it. The sums are taken
+there is not run again, so an interrupted check goes on where it stopped; a file of another
+iteration, or one written on other env code (training/provenance.py), is an error instead of a
+result. Then it prints, per group, the summed success of TAG and of AGAINST (read from the same
+files of that tag) and whether TAG is even or better in every group: the rule for promoting it.
+Both tags' groups must have run with the same settings (seed, envs, stochastic, overrides) and,
+where the files record it (from 2026-12-25), on the same env code: evaluations under other
+episode rules are not comparable (`--allow-code-change` prints the table anyway); where a file
+does not record it, a note below the table says so. The sums are taken
 from the episode records by the present success definition (group_success). `--compare-only`
 reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the file a running
 training rewrites.
@@ -30,6 +35,10 @@ import argparse
 import contextlib
 import json
 from pathlib import Path
+
+from training.provenance import code_version, same_code
+
+SETTINGS = ("seed", "num_envs", "stochastic", "overrides")  # must match between compared tags
 
 # (group, evaluate.py arguments); every group runs 8 envs at a time.
 SUITE: list[tuple[str, list[str]]] = [
@@ -56,10 +65,12 @@ def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT
               num_envs: int = 8) -> None:
     """Every group of `suite` (and the gait) not yet in out_dir, as evaluate.py writes it."""
     from training import evaluate, gait
+    from training.checkpoint import load_checkpoint
     out_dir.mkdir(parents=True, exist_ok=True)
+    iteration, code = load_checkpoint(policy, "teacher")["iteration"], code_version()
     for group, args in suite:
         stem = out_dir / f"eval_{tag}_{group}"
-        if stem.with_suffix(".json").is_file():
+        if _reusable(stem.with_suffix(".json"), iteration, code):
             continue
         print(f"promotion: {group}", flush=True)
         _write_stdout_of(evaluate.main, ["--policy", str(policy), *args, "--num-envs",
@@ -67,10 +78,31 @@ def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT
                                          "--episodes-out", str(stem) + "_episodes.jsonl"],
                          stem.with_suffix(".md"))
     gait_json = out_dir / f"gait_{tag}.json"
-    if not gait_json.is_file():
+    if not _reusable(gait_json, iteration, code):
         print("promotion: gait", flush=True)
         _write_stdout_of(gait.main, ["--policy", str(policy), *gait_args, "--out",
                                      str(gait_json)], out_dir / f"gait_{tag}.md")
+
+
+def _reusable(path: Path, iteration: int, code: dict) -> bool:
+    """Whether `path` holds this check's result already (False: not there); a result of another
+    iteration or of other env code is an error (SystemExit), one whose code is unknown is taken
+    with a note."""
+    if not path.is_file():
+        return False
+    written = json.loads(path.read_text())
+    if written.get("iteration") != iteration:
+        raise SystemExit(f"promotion.py: error: {path.name} holds iteration "
+                         f"{written.get('iteration')}, not the policy's {iteration}: use "
+                         "another --tag or move the tag's files away")
+    same = same_code(written.get("code"), code)
+    if same is False:
+        raise SystemExit(f"promotion.py: error: {path.name} was written on other env code "
+                         f"(commit {written['code']['commit'][:10]}): use another --tag")
+    if same is None:
+        print(f"promotion: note: {path.name} kept, its env code not known to be this one's "
+              "(unrecorded or uncommitted)", flush=True)
+    return True
 
 
 def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int]:
@@ -96,16 +128,33 @@ def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int]:
     return sum(sum(v) / len(v) for v in cells.values()), len(cells)
 
 
-def compare(out_dir: Path, tag: str, against: str, suite=SUITE) -> tuple[str, bool]:
+def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
+            allow_code_change: bool = False) -> tuple[str, bool]:
     """A markdown table of the groups' summed successes, and whether `tag` is even or better
-    than `against` in every group."""
+    than `against` in every group. ValueError if a group ran with other settings, or on other
+    env code (unless allow_code_change); groups whose code is not recorded get a note."""
     lines = [f"| group (cells) | {tag} | {against} |", "|---|---|---|"]
+    notes = []
     even_or_better = True
     for group, _ in suite:
         a, n = group_success(out_dir, tag, group)
         b, m = group_success(out_dir, against, group)
         if n != m:
             raise ValueError(f"group {group}: {tag} has {n} cells, {against} {m}")
+        ja, jb = (json.loads((out_dir / f"eval_{t}_{group}.json").read_text())
+                  for t in (tag, against))
+        for key in SETTINGS:
+            if ja.get(key) != jb.get(key):
+                raise ValueError(f"group {group}: {tag} ran with {key} {ja.get(key)!r}, "
+                                 f"{against} with {jb.get(key)!r}")
+        same = same_code(ja.get("code"), jb.get("code"))
+        if same is False and not allow_code_change:
+            raise ValueError(f"group {group}: {tag} and {against} ran on other env code "
+                             f"(commits {ja['code']['commit'][:10]}, "
+                             f"{jb['code']['commit'][:10]}): evaluate {against}'s checkpoint "
+                             "again under a new tag (or --allow-code-change)")
+        if not same:
+            notes.append(group)
         even_or_better &= a >= b - 1e-9
         lines.append(f"| {group} ({n}) | {a:.2f} | {b:.2f} |")
     gaits = []
@@ -118,6 +167,9 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE) -> tuple[str, bo
         else:
             gaits.append("--")
     lines.append(f"| gait on flat | {gaits[0]} | {gaits[1]} |")
+    if notes:
+        lines.append(f"\nnote: the groups {', '.join(notes)} are not known to have run on the "
+                     "same env code (not recorded, uncommitted, or other code allowed)")
     return "\n".join(lines), even_or_better
 
 
@@ -129,6 +181,8 @@ def main(argv=None) -> int:
     ap.add_argument("--dir", type=Path, default=Path("runs/teacher2"),
                     help="where the outputs are written and read")
     ap.add_argument("--compare-only", action="store_true", help="run nothing, only compare")
+    ap.add_argument("--allow-code-change", action="store_true",
+                    help="compare groups that ran on other env code (with a note)")
     args = ap.parse_args(argv)
     if not args.compare_only:
         if args.policy is None:
@@ -138,7 +192,8 @@ def main(argv=None) -> int:
         run_suite(args.policy, args.tag, args.dir)
     if args.against is not None:
         try:
-            table, ok = compare(args.dir, args.tag, args.against)
+            table, ok = compare(args.dir, args.tag, args.against,
+                                allow_code_change=args.allow_code_change)
         except (FileNotFoundError, ValueError) as e:
             raise SystemExit(f"promotion.py: error: {e}")
         print(table)

@@ -23,7 +23,6 @@ import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import shlex
 import signal  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -38,6 +37,7 @@ from leeps_drake.env import EnvConfig  # noqa: E402
 from leeps_drake.malloc import check as check_malloc  # noqa: E402
 from leeps_drake.malloc import describe as describe_malloc  # noqa: E402
 from leeps_drake.malloc import preload_for  # noqa: E402
+from training.provenance import git_commit  # noqa: E402
 from training.train_config import TeacherTrainConfig  # noqa: E402
 
 
@@ -84,14 +84,6 @@ def parse_args(argv=None):
     ap.add_argument("--workers", type=int, default=None, help="env worker processes")
     ap.add_argument("--iterations", type=int, default=None, help="total PPO iterations")
     return ap.parse_args(argv)
-
-
-def _git_commit() -> str:
-    try:
-        return subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], check=True,
-                              capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def resolve(args) -> tuple[TrainRunConfig, Path]:
@@ -153,7 +145,7 @@ def main(argv=None):
         run_dir.mkdir(parents=True, exist_ok=True)
         save_config(cfg, run_dir)
         with open(run_dir / "commands.txt", "a") as f:
-            f.write(f"{_git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
+            f.write(f"{git_commit()} python {' '.join(shlex.quote(a) for a in sys.argv)}\n")
         # SIGTERM (kill PID) ends the run after the current iteration, with last.pt written.
         signal.signal(signal.SIGTERM, lambda *_: runner.request_stop())
         while runner.iteration < cfg.iterations and not runner.stop_requested:

@@ -31,7 +31,7 @@ def test_episode_record_mean_roll_is_a_constant_lean():
     env.last_success, env.last_end_reason = np.zeros(n, bool), np.zeros(n, int)
     env.last_traversed, env.last_distance = np.ones(n), np.ones(n)
     row = track.row(env, 0, "flat", 0.0, END_REASONS)
-    assert set(row) == set(evaluate_mod.EPISODE_FIELDS)
+    assert set(row) | {"round", "env"} == set(evaluate_mod.EPISODE_FIELDS)  # evaluate() adds them
     assert row["roll_mean"] == pytest.approx(0.22)
     assert row["pitch_mean"] == pytest.approx(0.0, abs=1e-12)
     assert row["roll_max"] == pytest.approx(0.3) and row["t_end"] == pytest.approx(0.1)
