@@ -79,8 +79,9 @@ class Teacher:
 
     def act_on_env(self, raw_obs: Mapping[str, np.ndarray],
                    noise: torch.Generator | None = None) -> torch.Tensor:
-        """The actor's action on raw env observations with the true x^p_t and z_t, as a
-        training rollout acts; with `noise`, plus the policy's Gaussian noise drawn from it."""
+        """The actor's action on raw env observations with the true x^p_t and z_t (as a
+        training rollout acts unless ppo.use_estimated_priv, or on ROA's iterations that act on
+        the adapted latent); with `noise`, plus the policy's Gaussian noise drawn from it."""
         a = self.act(self.normalize({g: raw_obs[g] for g in self.obs_sizes}),
                      estimated_priv=False, adapted_latent=False)
         if noise is not None:
