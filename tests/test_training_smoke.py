@@ -518,7 +518,7 @@ def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path, 
                         "--compare-only"])
     # Each file records its code; one of another iteration is not taken for this policy's.
     assert set(json.loads((tmp_path / "eval_a_flat.json").read_text())["code"]) == {
-        "commit", "dirty", "paths"}
+        "commit", "dirty", "paths", "digest"}
     stale = json.loads((tmp_path / "eval_a_flat.json").read_text())
     (tmp_path / "eval_c_flat.json").write_text(json.dumps({**stale, "iteration": 999}))
     with pytest.raises(SystemExit, match="eval_c_flat.json holds iteration 999, not the poli"):

@@ -22,8 +22,8 @@ iteration, or one written on other env code (training/provenance.py), is an erro
 result. Then it prints, per group, the summed success of TAG and of AGAINST (read from the same
 files of that tag) and whether TAG is even or better in every group: the rule for promoting it.
 Both tags' groups must have run with the same settings (seed, envs, stochastic, overrides) and,
-where the files record it (from 2026-12-25), on the same env code: evaluations under other
-episode rules are not comparable (`--allow-code-change` prints the table anyway); where a file
+where the files record it (from 2026-12-25), on the same env code, docstrings and comments
+aside: evaluations under other episode rules are not comparable (`--allow-code-change` prints the table anyway); where a file
 does not record it, a note below the table says so. The sums are taken
 from the episode records by the present success definition (group_success). `--compare-only`
 reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the file a running

@@ -2,12 +2,17 @@
 code that defines them is the same.
 
 An evaluation's figures depend on the env (how episodes start and end, contacts, physics), the
-robot model and the evaluation loop, not only on the checkpoint: `code_version()` records the
-git commit and whether those paths (EVAL_CODE) had uncommitted changes; `same_code(a, b)` says
-whether two records ran the same such code (None where it cannot tell).
+robot model and the evaluation loop, not only on the checkpoint. `code_version()` records the
+git commit, whether those paths (EVAL_CODE) had uncommitted changes, and a digest of what they
+hold: Python files by their syntax tree without docstrings (a comment or docstring edit changes
+nothing), other files byte for byte. `same_code(a, b)` compares two records' digests (for a
+record without one, the digest of its commit's files, if it had no uncommitted changes); None
+where it cannot tell.
 """
 from __future__ import annotations
 
+import ast
+import hashlib
 import subprocess
 from pathlib import Path
 
@@ -17,7 +22,7 @@ EVAL_CODE = ("leeps_drake", "models", "training/evaluate.py", "training/teacher.
 
 
 def _git(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True)
+    return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True)
 
 
 def git_commit() -> str:
@@ -26,30 +31,88 @@ def git_commit() -> str:
         r = _git("rev-parse", "HEAD")
     except OSError:
         return "unknown"
-    return r.stdout.strip() if r.returncode == 0 else "unknown"
+    return r.stdout.decode().strip() if r.returncode == 0 else "unknown"
+
+
+def _canonical(path: str, data: bytes) -> bytes:
+    """What of a file counts: a Python file's syntax tree without docstrings, else its bytes."""
+    if not path.endswith(".py"):
+        return data
+    try:
+        tree = ast.parse(data)
+    except SyntaxError:
+        return data
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree).encode()
+
+
+def _digest(files: dict[str, bytes]) -> str:
+    h = hashlib.sha256()
+    for path in sorted(files):
+        h.update(path.encode() + b"\0" + hashlib.sha256(_canonical(path, files[path])).digest())
+    return h.hexdigest()
+
+
+def _tracked_files(paths, commit: str | None = None) -> dict[str, bytes] | None:
+    """The tracked files under `paths` (at `commit`, or as they are in the working tree)."""
+    r = _git("ls-tree", "-r", "--name-only", commit, "--", *paths) if commit else \
+        _git("ls-files", "--", *paths)
+    if r.returncode != 0:
+        return None
+    files = {}
+    for name in r.stdout.decode().split("\n"):
+        if not name or "__pycache__" in name:
+            continue
+        if commit:
+            shown = _git("show", f"{commit}:{name}")
+            if shown.returncode != 0:
+                return None
+            files[name] = shown.stdout
+        elif (REPO / name).is_file():
+            files[name] = (REPO / name).read_bytes()
+    return files
 
 
 def code_version(paths=EVAL_CODE) -> dict:
-    """{"commit": HEAD, "dirty": uncommitted changes under `paths`, "paths": paths}."""
-    commit = git_commit()
-    dirty = True
-    if commit != "unknown":
-        r = _git("status", "--porcelain", "--", *paths)
-        dirty = r.returncode != 0 or bool(r.stdout.strip())
-    return {"commit": commit, "dirty": dirty, "paths": list(paths)}
+    """{"commit": HEAD, "dirty": uncommitted changes under `paths`, "paths": paths, "digest":
+    of the files under `paths` as they are now (None outside a git checkout)}."""
+    try:
+        commit = git_commit()
+        dirty, files = True, None
+        if commit != "unknown":
+            r = _git("status", "--porcelain", "--", *paths)
+            dirty = r.returncode != 0 or bool(r.stdout.strip())
+            files = _tracked_files(paths)
+    except OSError:
+        commit, dirty, files = "unknown", True, None
+    return {"commit": commit, "dirty": dirty, "paths": list(paths),
+            "digest": None if files is None else _digest(files)}
+
+
+def _digest_of(record: dict | None) -> str | None:
+    if not record:
+        return None
+    if record.get("digest"):
+        return record["digest"]
+    if record.get("dirty", True) or record.get("commit", "unknown") == "unknown":
+        return None
+    try:
+        files = _tracked_files(record.get("paths", EVAL_CODE), record["commit"])
+    except OSError:
+        return None
+    return None if files is None else _digest(files)
 
 
 def same_code(a: dict | None, b: dict | None) -> bool | None:
-    """Whether records a and b (code_version()) ran the same code under a's paths: None if
-    either is missing, unknown or had uncommitted changes, or git cannot tell."""
-    if not a or not b or a.get("dirty", True) or b.get("dirty", True):
+    """Whether records a and b (code_version()) ran the same code, docstrings and comments
+    aside: None if either has no digest and no clean commit to take one from."""
+    da, db = _digest_of(a), _digest_of(b)
+    if da is None or db is None:
         return None
-    if "unknown" in (a.get("commit"), b.get("commit")):
-        return None
-    if a["commit"] == b["commit"]:
-        return True
-    try:
-        r = _git("diff", "--quiet", a["commit"], b["commit"], "--", *a.get("paths", EVAL_CODE))
-    except OSError:
-        return None
-    return {0: True, 1: False}.get(r.returncode)
+    return da == db
