@@ -257,7 +257,7 @@ def rasterize_scene(query_object: QueryObject, grid: GridSpec,
     """Exact (height, ceiling) maps (nx, ny) of the anchored geometry; bare cells read floor_z.
 
     floor_z is also where stacks start: a box reaches the height map only through a chain of
-    boxes resting on floor_z (heightmap.TOUCH_EPS); anything floating is a ceiling.
+    boxes resting on floor_z (heightmap.SUPPORT_GAP); anything floating is a ceiling.
     """
     polys = scene_polytopes(query_object, grid, floor_z)
     return rasterize_polytopes([p[:2] for p in polys], grid, floor_z, [p[2] for p in polys])

@@ -3,7 +3,7 @@
 Every terrain in leeps_drake is a set of convex polytopes (boxes, possibly rotated) standing on a
 floor half-space at ``FLOOR_Z``. A vertical line through a grid cell centre meets each polytope
 in one interval [z_lo, z_hi]. From the floor upwards, intervals that touch the current ground
-(z_lo <= ground + TOUCH_EPS) raise it to their z_hi: that is the *height map*. The lowest z_lo of
+(z_lo <= ground + SUPPORT_GAP) raise it to their z_hi: that is the *height map*. The lowest z_lo of
 the intervals that float above the final ground is the *ceiling map* (+inf: open sky).
 
 The same functions serve the terrain generators (which know their boxes) and the QueryObject
@@ -20,7 +20,12 @@ FLOOR_Z = -1.0  # [m] the pit floor under every tile; walkable tops sit near z =
 # HalfSpace rotated about its normal (as HalfSpace.MakePose makes it) among ~100 anchored boxes
 # segfaults SceneGraph's collision engine in Drake 1.51.1 (registration or context copy).
 FLOOR_SIZE = 200.0  # [m]
-TOUCH_EPS = 0.01  # [m] an interval starting this close above the ground rests on it
+# [m] An interval starting this close above the ground rests on it: a gap that low under a box
+# is solid in the maps, as nothing of the robot passes under it (the lowest tunnel roof is 0.16 m
+# over its ground). 0.1 from 2026-12-25 (0.01 before): a tilted rock's undercut along its low
+# sides, 1-10 cm over the ground, read as floor with a ceiling just above it, so the scan dots
+# missed rock tops by up to 0.26 m at rock_jumbles d = 1 (and apex dots read false roofs).
+SUPPORT_GAP = 0.1
 # [m] A vertical line this close outside a polytope's side face still meets it: a cell centre
 # that lies on a face (grid and boxes share 5 cm multiples) belongs to both boxes that meet there,
 # not to whichever the rounding of their offsets picks (fused and unfused boxes then disagreed).
@@ -130,7 +135,7 @@ def _aligned_box_piece(center, size, grid: GridSpec):
 def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np.ndarray]:
     height = np.full((grid.nx, grid.ny), floor_z)
     # A cell's height is the least fixpoint of "a piece whose bottom the height reaches (within
-    # TOUCH_EPS) and whose top is higher lifts it to its top", the same in any order of the
+    # SUPPORT_GAP) and whose top is higher lifts it to its top", the same in any order of the
     # pieces: no order can jump past that fixpoint, since the piece that did would apply at it.
     if all(np.ndim(lo) == 0 for _, _, lo, _ in pieces):
         # Unrotated boxes only (scalar bottoms): bottom-up, one pass reaches it. A piece that
@@ -138,14 +143,14 @@ def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np
         # as high, so none of them can raise that height either.
         for sx, sy, lo, hi in sorted(pieces, key=lambda piece: piece[2]):
             g = height[sx, sy]  # a view
-            np.copyto(g, hi, where=(lo <= g + TOUCH_EPS) & (hi > g))
+            np.copyto(g, hi, where=(lo <= g + SUPPORT_GAP) & (hi > g))
     else:
         # Tilted pieces' bottoms vary by cell: passes until nothing changes (one per layer).
         for _ in range(len(pieces) + 1):
             changed = False
             for sx, sy, lo, hi in pieces:
                 g = height[sx, sy]
-                new = np.where((lo <= g + TOUCH_EPS) & (hi > g), hi, g)
+                new = np.where((lo <= g + SUPPORT_GAP) & (hi > g), hi, g)
                 if np.any(new != g):
                     height[sx, sy] = new
                     changed = True
@@ -154,7 +159,7 @@ def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np
     ceiling = np.full((grid.nx, grid.ny), NO_CEILING)
     for sx, sy, lo, hi in pieces:
         g = height[sx, sy]
-        floating = (lo > g + TOUCH_EPS) & np.isfinite(lo)
+        floating = (lo > g + SUPPORT_GAP) & np.isfinite(lo)
         ceiling[sx, sy] = np.where(floating, np.minimum(ceiling[sx, sy], lo), ceiling[sx, sy])
     return height, ceiling
 

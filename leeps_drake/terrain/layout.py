@@ -42,7 +42,7 @@ UNDERLAP = 0.04
 MAX_PIECE = 0.5
 PIECE_OVERLAP = 0.1
 # Bottom of a box that a lower one reaches under: a millimetre above the floor (within
-# heightmap.TOUCH_EPS, so no map changes), so that merge_coplanar does not drop the lower box's
+# heightmap.SUPPORT_GAP, so no map changes), so that merge_coplanar does not drop the lower box's
 # piece under it as lying inside it before fusing that piece with the rest of the lower box.
 RAISED_BOTTOM = FLOOR_Z + 0.001
 

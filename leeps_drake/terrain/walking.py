@@ -116,8 +116,8 @@ def rock_jumbles_obstacle(difficulty: float, rng: np.random.Generator, width: fl
                           shape: RockShape = RockShape()) -> Obstacle:
     """Randomly placed, yawed and tilted boxes buried in the ground, tops up to the max height.
 
-    A tilted box leans out over the ground on its low sides; the maps keep that undercut as it is
-    (a thin wedge of ceiling just above the ground along some rock edges).
+    A tilted box leans out over the ground on its low sides; that undercut (under
+    heightmap.SUPPORT_GAP high) is solid in the maps: the rock's top, as a foot meets it.
     """
     r = RANGES["rock_jumbles"]
     h_max = r.at(difficulty)

@@ -6,7 +6,8 @@ import pytest
 
 from leeps_drake.terrain.generators import GENERATORS, make_tile
 from leeps_drake.terrain.heightmap import (FACE_EPS, GridSpec, box_corners, box_planes,
-                                           rasterize_boxes, rasterize_polytopes)
+                                           rasterize_boxes, rasterize_polytopes,
+                                           vertical_intervals)
 from leeps_drake.terrain.layout import (LAYOUT, assemble_tile, column, merge_coplanar, obstacle,
                                         rot_rpy, rot_y, shingle, slab, split_t_junctions, stack,
                                         top_height)
@@ -183,3 +184,21 @@ def test_a_log_flush_with_the_platforms_becomes_one_box_with_its_strips():
     k = int(np.flatnonzero(through)[0])
     np.testing.assert_allclose([lo[k, 1], hi[k, 1]], [-0.27, 0.27], atol=1e-9)  # 0.54 m log
     assert tile.num_boxes == 5  # and the platforms' two side pieces each
+
+
+def test_a_low_undercut_is_solid_and_a_roof_is_a_ceiling():
+    """A box tilted 10 degrees, buried at one end, its low side 1-6 cm over the ground: the
+    height map reads its top there (a foot lands on it), no ceiling; a roof 0.16 m over the
+    ground (the lowest tunnel's) stays a ceiling over floor."""
+    grid = GridSpec(x0=-0.5, y0=-0.3, nx=41, ny=25, resolution=0.025)
+    ground = ([0.0, 0.0, -0.5], [1.0, 0.6, 1.0], np.eye(3))  # top at z = 0
+    rock = ([0.0, 0.0, 0.03], [0.4, 0.3, 0.08], rot_y(-np.radians(10)))  # +x end lifts
+    h, c = rasterize_boxes(*(np.array(v) for v in zip(ground, rock)), grid)
+    X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
+    lo, hi = vertical_intervals(*box_planes(*(np.array(v) for v in rock)), X, Y)
+    under = (lo > 0.01) & (lo < 0.06)  # undercut cells (1 cm: the rule before 2026-12-25)
+    assert under.sum() >= 10
+    assert np.all(np.isinf(c[under])) and np.array_equal(h[under], hi[under])
+    roof = ([0.0, 0.0, 0.2], [0.4, 0.3, 0.08], np.eye(3))  # bottom at 0.16
+    h, c = rasterize_boxes(*(np.array(v) for v in zip(ground, roof)), grid)
+    assert np.all(h[under] == 0.0) and np.allclose(c[under], 0.16)
