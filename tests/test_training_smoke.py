@@ -511,6 +511,7 @@ def test_promotion_check_runs_each_group_once_and_compares(smoke_run, tmp_path, 
     assert (tmp_path / "eval_a_rough.json").stat().st_mtime_ns == first  # not run again
     table, ok = promotion.compare(tmp_path, "a", "b", suite=suite)
     assert ok and "| flat (1) |" in table and "m/s" in table
+    assert "| 0 / 0 |" in table  # the same policy on the same episodes: none won or lost
     success = json.loads((tmp_path / "eval_a_flat.json").read_text())["results"][0]["success"]
     assert promotion.group_success(tmp_path, "a", "flat") == (success, 1)
     with pytest.raises(SystemExit, match="promotion.py: error: no eval_c_goal32.json"):

@@ -20,7 +20,9 @@ each as evaluate.py writes them (.json, .md, _episodes.jsonl). A group whose .js
 there is not run again, so an interrupted check goes on where it stopped; a file of another
 iteration, or one written on other env code (training/provenance.py), is an error instead of a
 result. Then it prints, per group, the summed success of TAG and of AGAINST (read from the same
-files of that tag) and whether TAG is even or better in every group: the rule for promoting it.
+files of that tag), the episodes TAG won and lost against AGAINST's same episodes (where both
+files pair them by round and env: from 2026-12-25), and whether TAG is even or better in every
+group: the rule for promoting it.
 Both tags' groups must have run with the same settings (seed, envs, stochastic, overrides) and,
 where the files record it (from 2026-12-25), on the same env code, docstrings and comments
 aside: evaluations under other episode rules are not comparable (`--allow-code-change` prints the table anyway); where a file
@@ -128,12 +130,30 @@ def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int]:
     return sum(sum(v) / len(v) for v in cells.values()), len(cells)
 
 
+def paired_episodes(out_dir: Path, tag: str, against: str, group: str) -> tuple[int, int] | None:
+    """(episodes where `tag` succeeded and `against` did not, and the reverse), pairing the
+    group's episodes by cell, round and env; None if either file's records carry no round and
+    env (written before 2026-12-25) or they are not the same episodes."""
+    def outcomes(t):
+        path = out_dir / f"eval_{t}_{group}_episodes.jsonl"
+        rows = [json.loads(line) for line in path.read_text().splitlines()]
+        if not rows or any("round" not in r or "env" not in r for r in rows):
+            return None
+        return {(r["kind"], round(r["difficulty"], 9), r["round"], r["env"]):
+                bool(r["success"]) and r["ended"] == "time_out" for r in rows}
+    a, b = outcomes(tag), outcomes(against)
+    if a is None or b is None or a.keys() != b.keys():
+        return None
+    return sum(a[k] and not b[k] for k in a), sum(b[k] and not a[k] for k in a)
+
+
 def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
             allow_code_change: bool = False) -> tuple[str, bool]:
     """A markdown table of the groups' summed successes, and whether `tag` is even or better
     than `against` in every group. ValueError if a group ran with other settings, or on other
     env code (unless allow_code_change); groups whose code is not recorded get a note."""
-    lines = [f"| group (cells) | {tag} | {against} |", "|---|---|---|"]
+    lines = [f"| group (cells) | {tag} | {against} | episodes {tag} won / lost |",
+             "|---|---|---|---|"]
     notes = []
     even_or_better = True
     for group, _ in suite:
@@ -156,7 +176,9 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
         if not same:
             notes.append(group)
         even_or_better &= a >= b - 1e-9
-        lines.append(f"| {group} ({n}) | {a:.2f} | {b:.2f} |")
+        pairs = paired_episodes(out_dir, tag, against, group)
+        won_lost = "--" if pairs is None else f"{pairs[0]} / {pairs[1]}"
+        lines.append(f"| {group} ({n}) | {a:.2f} | {b:.2f} | {won_lost} |")
     gaits = []
     for t in (tag, against):
         path = out_dir / f"gait_{t}.json"
@@ -166,7 +188,7 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
                          f"error {g['mirror_error']:.2f}")
         else:
             gaits.append("--")
-    lines.append(f"| gait on flat | {gaits[0]} | {gaits[1]} |")
+    lines.append(f"| gait on flat | {gaits[0]} | {gaits[1]} | |")
     if notes:
         lines.append(f"\nnote: the groups {', '.join(notes)} are not known to have run on the "
                      "same env code (not recorded, uncommitted, or other code allowed)")
