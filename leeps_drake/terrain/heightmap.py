@@ -22,9 +22,7 @@ FLOOR_Z = -1.0  # [m] the pit floor under every tile; walkable tops sit near z =
 FLOOR_SIZE = 200.0  # [m]
 # [m] An interval starting this close above the ground rests on it: a gap that low under a box
 # is solid in the maps, as nothing of the robot passes under it (the lowest tunnel roof is 0.16 m
-# over its ground). 0.1 from 2026-12-25 (0.01 before): a tilted rock's undercut along its low
-# sides, 1-10 cm over the ground, read as floor with a ceiling just above it, so the scan dots
-# missed rock tops by up to 0.26 m at rock_jumbles d = 1 (and apex dots read false roofs).
+# over its ground). 0.1 from 2026-12-25 (0.01 before; tilted pieces: _stack).
 SUPPORT_GAP = 0.1
 # [m] A vertical line this close outside a polytope's side face still meets it: a cell centre
 # that lies on a face (grid and boxes share 5 cm multiples) belongs to both boxes that meet there,
@@ -132,6 +130,12 @@ def _aligned_box_piece(center, size, grid: GridSpec):
     return cells[0], cells[1], -((-center[2]) + h[2]), center[2] + h[2]
 
 
+def _tilted(lo) -> bool:
+    """Whether a piece's bottom varies over its footprint (more than rounding: 1 um)."""
+    finite = np.asarray(lo)[np.isfinite(lo)]
+    return finite.size > 0 and float(finite.max() - finite.min()) > 1e-6
+
+
 def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np.ndarray]:
     height = np.full((grid.nx, grid.ny), floor_z)
     # A cell's height is the least fixpoint of "a piece whose bottom the height reaches (within
@@ -145,12 +149,21 @@ def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np
             g = height[sx, sy]  # a view
             np.copyto(g, hi, where=(lo <= g + SUPPORT_GAP) & (hi > g))
     else:
-        # Tilted pieces' bottoms vary by cell: passes until nothing changes (one per layer).
+        # Tilted pieces' bottoms vary by cell: passes until nothing changes (one per layer). A
+        # tilted piece that rests on the height anywhere lifts its whole footprint: a tilted
+        # rock's side face leans out over the ground (a wedge up to its top high, 0.26 m at
+        # rock_jumbles d = 1), and a foot from above meets the rock there, not the ground under
+        # the wedge. (Untilted pieces, whose bottom is one height, keep the rule: a tunnel's roof
+        # resting on its walls does not fill the passage.)
+        tilted = [_tilted(lo) for _, _, lo, _ in pieces]
         for _ in range(len(pieces) + 1):
             changed = False
-            for sx, sy, lo, hi in pieces:
+            for (sx, sy, lo, hi), whole in zip(pieces, tilted):
                 g = height[sx, sy]
-                new = np.where((lo <= g + SUPPORT_GAP) & (hi > g), hi, g)
+                rests = lo <= g + SUPPORT_GAP
+                if whole and rests.any():
+                    rests = True
+                new = np.where(rests & (hi > g), hi, g)
                 if np.any(new != g):
                     height[sx, sy] = new
                     changed = True

@@ -116,8 +116,9 @@ def rock_jumbles_obstacle(difficulty: float, rng: np.random.Generator, width: fl
                           shape: RockShape = RockShape()) -> Obstacle:
     """Randomly placed, yawed and tilted boxes buried in the ground, tops up to the max height.
 
-    A tilted box leans out over the ground on its low sides; that undercut (under
-    heightmap.SUPPORT_GAP high) is solid in the maps: the rock's top, as a foot meets it.
+    A tilted box leans out over the ground on its low sides; the maps fill that undercut (a
+    tilted piece resting on the ground lifts its whole footprint, heightmap._stack): the rock's
+    top, as a foot from above meets it.
     """
     r = RANGES["rock_jumbles"]
     h_max = r.at(difficulty)

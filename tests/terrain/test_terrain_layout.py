@@ -188,8 +188,9 @@ def test_a_log_flush_with_the_platforms_becomes_one_box_with_its_strips():
 
 def test_a_low_undercut_is_solid_and_a_roof_is_a_ceiling():
     """A box tilted 10 degrees, buried at one end, its low side 1-6 cm over the ground: the
-    height map reads its top there (a foot lands on it), no ceiling; a roof 0.16 m over the
-    ground (the lowest tunnel's) stays a ceiling over floor."""
+    height map reads its top there (a foot lands on it), no ceiling; so does a steeper one's
+    higher wedge; a roof 0.16 m over the ground (the lowest tunnel's) stays a ceiling over
+    floor."""
     grid = GridSpec(x0=-0.5, y0=-0.3, nx=41, ny=25, resolution=0.025)
     ground = ([0.0, 0.0, -0.5], [1.0, 0.6, 1.0], np.eye(3))  # top at z = 0
     rock = ([0.0, 0.0, 0.03], [0.4, 0.3, 0.08], rot_y(-np.radians(10)))  # +x end lifts
@@ -199,6 +200,13 @@ def test_a_low_undercut_is_solid_and_a_roof_is_a_ceiling():
     under = (lo > 0.01) & (lo < 0.06)  # undercut cells (1 cm: the rule before 2026-12-25)
     assert under.sum() >= 10
     assert np.all(np.isinf(c[under])) and np.array_equal(h[under], hi[under])
+    # Tilted 45 degrees, its side face leans out up to 0.16 m over the ground: above the gap
+    # rule, but a tilted piece resting on the ground fills its footprint.
+    steep = ([0.0, 0.0, 0.15], [0.4, 0.3, 0.3], rot_y(-np.radians(45)))
+    h, c = rasterize_boxes(*(np.array(v) for v in zip(ground, steep)), grid)
+    lo, hi = vertical_intervals(*box_planes(*(np.array(v) for v in steep)), X, Y)
+    wedge = np.isfinite(lo) & (lo > 0.1)
+    assert wedge.sum() >= 5 and np.all(np.isinf(c)) and np.array_equal(h[wedge], hi[wedge])
     roof = ([0.0, 0.0, 0.2], [0.4, 0.3, 0.08], np.eye(3))  # bottom at 0.16
     h, c = rasterize_boxes(*(np.array(v) for v in zip(ground, roof)), grid)
     assert np.all(h[under] == 0.0) and np.allclose(c[under], 0.16)
