@@ -3,7 +3,8 @@
 Every terrain in leeps_drake is a set of convex polytopes (boxes, possibly rotated) standing on a
 floor half-space at ``FLOOR_Z``. A vertical line through a grid cell centre meets each polytope
 in one interval [z_lo, z_hi]. From the floor upwards, intervals that touch the current ground
-(z_lo <= ground + SUPPORT_GAP) raise it to their z_hi: that is the *height map*. The lowest z_lo of
+(z_lo <= ground + SUPPORT_GAP) raise it to their z_hi, and a tilted polytope that touches it
+anywhere raises its whole footprint: that is the *height map*. The lowest z_lo of
 the intervals that float above the final ground is the *ceiling map* (+inf: open sky).
 
 The same functions serve the terrain generators (which know their boxes) and the QueryObject
