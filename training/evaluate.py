@@ -215,6 +215,7 @@ def main(argv=None):
         ckpt = load_policy_checkpoint(args.policy, args.overrides)
     except ValueError as e:
         raise SystemExit(f"evaluate.py: error: {e}")
+    code = code_version()  # as imported (training/provenance.py)
     trained = {"iteration": ckpt.iteration, "samples": ckpt.samples}
     print(f"{args.policy}: iteration {trained['iteration']}, {trained['samples']} samples")
     kinds = args.kinds.split(",") if args.kinds else list(ckpt.env_config.curriculum.kinds)
@@ -255,11 +256,12 @@ def main(argv=None):
         tmp.write_text("".join(json.dumps(e) + "\n" for e in episode_rows))
         tmp.replace(args.episodes_out)
     if args.out:
-        args.out.write_text(json.dumps({"policy": str(args.policy), **trained,
-                                        "stochastic": args.stochastic,
-                                        "num_envs": args.num_envs, "seed": args.seed,
-                                        "overrides": args.overrides, "code": code_version(),
-                                        "results": rows}, indent=1))
+        tmp = args.out.with_name(args.out.name + ".tmp")
+        tmp.write_text(json.dumps({"policy": str(args.policy), **trained,
+                                   "stochastic": args.stochastic, "num_envs": args.num_envs,
+                                   "seed": args.seed, "overrides": args.overrides,
+                                   "code": code, "results": rows}, indent=1))
+        tmp.replace(args.out)
 
 
 if __name__ == "__main__":

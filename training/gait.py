@@ -133,6 +133,7 @@ def main(argv=None):
                     help="act with the policy's mirror image (checks the mirror)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
+    code = code_version()  # as imported (training/provenance.py)
     try:
         ckpt = load_policy_or_exit(args.policy, "gait.py")
         r = gait(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.skip,
@@ -151,8 +152,10 @@ def main(argv=None):
         print(f"| {n} | {j['dq_mean']:+.3f} | {j['dq_std']:.3f} | {j['action_mean']:+.2f} | "
               f"{j['action_saturated']:.2f} | {j['beyond_soft_limit']:.2f} |")
     if args.out:
-        args.out.write_text(json.dumps({"policy": str(args.policy), "iteration": ckpt.iteration,
-                                        "code": code_version(), **r}, indent=1))
+        tmp = args.out.with_name(args.out.name + ".tmp")
+        tmp.write_text(json.dumps({"policy": str(args.policy), "iteration": ckpt.iteration,
+                                   "code": code, **r}, indent=1))
+        tmp.replace(args.out)
 
 
 if __name__ == "__main__":

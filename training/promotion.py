@@ -92,7 +92,11 @@ def _reusable(path: Path, iteration: int, code: dict) -> bool:
     with a note."""
     if not path.is_file():
         return False
-    written = json.loads(path.read_text())
+    try:
+        written = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise SystemExit(f"promotion.py: error: {path.name} is not valid JSON (a write cut "
+                         "short?): remove it to run that group again") from None
     if written.get("iteration") != iteration:
         raise SystemExit(f"promotion.py: error: {path.name} holds iteration "
                          f"{written.get('iteration')}, not the policy's {iteration}: use "
@@ -102,8 +106,7 @@ def _reusable(path: Path, iteration: int, code: dict) -> bool:
         raise SystemExit(f"promotion.py: error: {path.name} was written on other env code "
                          f"(commit {written['code']['commit'][:10]}): use another --tag")
     if same is None:
-        print(f"promotion: note: {path.name} kept, its env code not known to be this one's "
-              "(unrecorded or uncommitted)", flush=True)
+        print(f"promotion: note: {path.name} kept, its env code not recorded", flush=True)
     return True
 
 
@@ -191,7 +194,7 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
     lines.append(f"| gait on flat | {gaits[0]} | {gaits[1]} | |")
     if notes:
         lines.append(f"\nnote: the groups {', '.join(notes)} are not known to have run on the "
-                     "same env code (not recorded, uncommitted, or other code allowed)")
+                     "same env code (not recorded, or other code allowed)")
     return "\n".join(lines), even_or_better
 
 

@@ -12,13 +12,17 @@ where it cannot tell.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import subprocess
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# What an evaluation's numbers depend on besides the checkpoint.
-EVAL_CODE = ("leeps_drake", "models", "training/evaluate.py", "training/teacher.py")
+# What an evaluation's numbers depend on besides the checkpoint: the env and robot, and the
+# training modules that evaluate.py and gait.py run or load the checkpoint through.
+EVAL_CODE = ("leeps_drake", "models") + tuple(
+    f"training/{m}.py" for m in ("evaluate", "gait", "mirror", "teacher", "checkpoint",
+                                 "normalizer", "train_config", "ppo", "storage", "optim"))
 
 
 def _git(*args: str) -> subprocess.CompletedProcess:
@@ -60,9 +64,10 @@ def _digest(files: dict[str, bytes]) -> str:
 
 
 def _tracked_files(paths, commit: str | None = None) -> dict[str, bytes] | None:
-    """The tracked files under `paths` (at `commit`, or as they are in the working tree)."""
+    """The files under `paths` at `commit`, or as they are in the working tree (tracked and
+    untracked ones that git does not ignore)."""
     r = _git("ls-tree", "-r", "--name-only", commit, "--", *paths) if commit else \
-        _git("ls-files", "--", *paths)
+        _git("ls-files", "--cached", "--others", "--exclude-standard", "--", *paths)
     if r.returncode != 0:
         return None
     files = {}
@@ -79,9 +84,12 @@ def _tracked_files(paths, commit: str | None = None) -> dict[str, bytes] | None:
     return files
 
 
+@functools.lru_cache(maxsize=None)
 def code_version(paths=EVAL_CODE) -> dict:
     """{"commit": HEAD, "dirty": uncommitted changes under `paths`, "paths": paths, "digest":
-    of the files under `paths` as they are now (None outside a git checkout)}."""
+    of the files under `paths` (None outside a git checkout)}, taken once per process: call it
+    when a tool starts, so that later records in the process keep the code that was imported
+    even if the files change meanwhile. (Callers must not modify the dict.)"""
     try:
         commit = git_commit()
         dirty, files = True, None

@@ -157,7 +157,8 @@ def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np
         # the wedge. (Untilted pieces, whose bottom is one height, keep the rule: a tunnel's roof
         # resting on its walls does not fill the passage.)
         tilted = [_tilted(lo) for _, _, lo, _ in pieces]
-        for _ in range(len(pieces) + 1):
+        changed = True
+        while changed:  # ends: every change raises a cell to one of finitely many tops
             changed = False
             for (sx, sy, lo, hi), whole in zip(pieces, tilted):
                 g = height[sx, sy]
@@ -168,8 +169,6 @@ def _stack(pieces: list, grid: GridSpec, floor_z: float) -> tuple[np.ndarray, np
                 if np.any(new != g):
                     height[sx, sy] = new
                     changed = True
-            if not changed:
-                break
     ceiling = np.full((grid.nx, grid.ny), NO_CEILING)
     for sx, sy, lo, hi in pieces:
         g = height[sx, sy]
