@@ -103,24 +103,27 @@ def code_version(paths=EVAL_CODE) -> dict:
             "digest": None if files is None else _digest(files)}
 
 
-def _digest_of(record: dict | None) -> str | None:
+def _digest_of(record: dict | None, paths) -> str | None:
+    """The record's digest of `paths`: its own if it was taken over them, else that of its
+    commit's files if it had no uncommitted changes, else None."""
     if not record:
         return None
-    if record.get("digest"):
+    if record.get("digest") and list(record.get("paths", ())) == list(paths):
         return record["digest"]
     if record.get("dirty", True) or record.get("commit", "unknown") == "unknown":
         return None
     try:
-        files = _tracked_files(record.get("paths", EVAL_CODE), record["commit"])
+        files = _tracked_files(paths, record["commit"])
     except OSError:
         return None
     return None if files is None else _digest(files)
 
 
-def same_code(a: dict | None, b: dict | None) -> bool | None:
-    """Whether records a and b (code_version()) ran the same code, docstrings and comments
-    aside: None if either has no digest and no clean commit to take one from."""
-    da, db = _digest_of(a), _digest_of(b)
+def same_code(a: dict | None, b: dict | None, paths=EVAL_CODE) -> bool | None:
+    """Whether records a and b (code_version()) ran the same code under `paths`, docstrings
+    and comments aside: None if either has no digest of them and no clean commit to take one
+    from."""
+    da, db = _digest_of(a, paths), _digest_of(b, paths)
     if da is None or db is None:
         return None
     return da == db
