@@ -25,9 +25,9 @@ files pair them by round and env: from 2026-12-25), and whether TAG is even or b
 group: the rule for promoting it.
 Both tags' groups must have run with the same settings (seed, envs, stochastic, overrides) and,
 where the files record it (from 2026-12-25), on the same env code, docstrings and comments
-aside: evaluations under other episode rules are not comparable (`--allow-code-change` prints the table anyway); where a file
-does not record it, a note below the table says so. The sums are taken
-from the episode records by the present success definition (group_success). `--compare-only`
+aside: evaluations under other episode rules are not comparable (`--allow-code-change` prints
+the table anyway); where a file does not record it, a note below the table says so. The sums
+are taken from the episode records by the present success definition (group_success). `--compare-only`
 reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the file a running
 training rewrites.
 """
