@@ -27,9 +27,9 @@ Both tags' groups must have run with the same settings (seed, envs, stochastic, 
 where the files record it (from 2026-12-25), on the same env code, docstrings and comments
 aside: evaluations under other episode rules are not comparable (`--allow-code-change` prints
 the table anyway); where a file does not record it, a note below the table says so. The sums
-are taken from the episode records by the present success definition (group_success). `--compare-only`
-reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the file a running
-training rewrites.
+are taken from the episode records by the present success definition (group_success).
+`--compare-only` reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the
+file a running training rewrites.
 """
 from __future__ import annotations
 
