@@ -112,8 +112,14 @@ def _digest_of(record: dict | None, paths) -> str | None:
         return record["digest"]
     if record.get("dirty", True) or record.get("commit", "unknown") == "unknown":
         return None
+    return _commit_digest(record["commit"], tuple(paths))
+
+
+@functools.lru_cache(maxsize=None)
+def _commit_digest(commit: str, paths: tuple) -> str | None:
+    """The digest of `paths` at `commit` (once per process: a comparison asks per group)."""
     try:
-        files = _tracked_files(paths, record["commit"])
+        files = _tracked_files(paths, commit)
     except OSError:
         return None
     return None if files is None else _digest(files)
