@@ -83,10 +83,13 @@ class DaggerTrainer:
         return {"action_loss": loss.item(), "grad_norm": float(grad_norm)}
 
     def collect(self, env: BatchedEnv, teacher: Teacher, obs: dict[str, np.ndarray],
-                hidden: torch.Tensor) -> tuple[DaggerWindow, dict[str, np.ndarray], torch.Tensor]:
+                hidden: torch.Tensor, on_step=None
+                ) -> tuple[DaggerWindow, dict[str, np.ndarray], torch.Tensor]:
         """Roll the student out for a window from raw obs and GRU state `hidden`.
 
         Returns (window, raw obs after the window, GRU state after it) for the next call.
+        on_step(rewards, dones, infos), if given, sees every env step's results (the runner's
+        episode bookkeeping).
         """
         steps, n = self.cfg.num_steps_per_window, env.num_envs
         groups = self.student.input_groups
@@ -106,7 +109,9 @@ class DaggerTrainer:
                 actions, hidden = self.student(normalized, hidden)
                 for g in groups:
                     buffers[g][t] = normalized[g]
-                obs, _, dones, _ = env.step(actions.numpy())
+                obs, rewards, dones, infos = env.step(actions.numpy())
+                if on_step is not None:
+                    on_step(rewards, dones, infos)
                 dones_buf[t] = torch.from_numpy(dones)
                 hidden = mask_hidden(hidden, dones_buf[t])
         window = DaggerWindow(buffers, labels, dones_buf, start_hidden)

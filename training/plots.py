@@ -12,7 +12,8 @@ matplotlib.use("Agg")  # headless; must precede pyplot
 import matplotlib.pyplot as plt  # noqa: E402
 
 DEFAULT_PANELS = ["mean_reward", "mean_episode_length", "mean_step_reward", "samples_per_s",
-                  "learning_rate", "kl", "Loss/value_loss", "Loss/surrogate_loss"]
+                  "learning_rate", "kl", "Loss/value_loss", "Loss/surrogate_loss",
+                  "Loss/action", "Loss/grad_norm"]  # (the last two: train_student.py's)
 
 
 def read_progress(csv_path: str | Path) -> dict[str, list[float]]:

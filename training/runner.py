@@ -14,7 +14,6 @@ LeepsEnv, serial or over chunked or lockstep workers, as the toy env). A state t
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
 import time
 from collections.abc import Callable
@@ -24,10 +23,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from leeps_drake.episode_info import episode_items
 from training.checkpoint import (dataclass_from_dict, load_checkpoint, rng_state,
                                  save_checkpoint, seed_everything, set_rng_state)
 from training.interface import BatchedEnv
+from training.episode_book import EpisodeBook
 from training.logger import ProgressLogger
 from training.normalizer import ObservationNormalizer
 from training.ppo import PPO, env_mirror
@@ -73,10 +72,7 @@ class OnPolicyRunner:
         # The current normalized observation; the torch views share the numpy memory.
         self._obs_np = {g: np.zeros((n, s), dtype=np.float32) for g, s in sizes.items()}
         self._obs = {g: torch.from_numpy(a) for g, a in self._obs_np.items()}
-        self._ep_return = np.zeros(n)
-        self._ep_length = np.zeros(n, dtype=np.int64)
-        self._returns = collections.deque(maxlen=cfg.runner.reward_window)
-        self._lengths = collections.deque(maxlen=cfg.runner.reward_window)
+        self.episodes = EpisodeBook(n, cfg.runner.reward_window)
         self.iteration = 0  # completed iterations
         self.total_samples = 0
         self.wall_time = 0.0  # [s] over all learn() calls, across resumes
@@ -170,23 +166,7 @@ class OnPolicyRunner:
         return float(raw_rewards.sum())
 
     def _track_episodes(self, rewards, dones, infos, sums, counts) -> None:
-        self._ep_return += rewards
-        self._ep_length += 1
-        ended = np.flatnonzero(dones)
-        if len(ended):
-            self._returns.extend(self._ep_return[ended].tolist())
-            self._lengths.extend(self._ep_length[ended].tolist())
-            self._ep_return[ended] = 0.0
-            self._ep_length[ended] = 0
-            # infos["episode"] holds means over the episodes that ended: weight by their count.
-            for k, v, w in episode_items(infos.get("episode", {}), len(ended)):
-                key = f"Episode/{k}"
-                sums[key] = sums.get(key, 0.0) + float(v) * w
-                counts[key] = counts.get(key, 0.0) + w
-        for k, v in infos.get("log", {}).items():
-            key = f"Log/{k}"
-            sums[key] = sums.get(key, 0.0) + float(v)
-            counts[key] = counts.get(key, 0.0) + 1
+        self.episodes.track(rewards, dones, infos, sums, counts)
 
     # ------------------------------------------------------------------------------ training
     stop_requested = False
@@ -234,8 +214,8 @@ class OnPolicyRunner:
             self._log(losses, sums, counts, reward_sum / steps, collected - start,
                       done - collected)
             self.iteration += 1
-            mean_reward = float(np.mean(self._returns)) if self._returns else None
-            if mean_reward is not None and mean_reward > self.best_reward:
+            mean_reward = self.episodes.mean_reward()
+            if mean_reward > self.best_reward:  # (False while NaN: no episode has ended)
                 self.best_reward = mean_reward
                 self.save(self.run_dir / "best.pt")
             if self.iteration % self.cfg.runner.save_every == 0:
@@ -245,8 +225,8 @@ class OnPolicyRunner:
 
     def _log(self, losses, sums, counts, step_reward, collect_s, update_s) -> None:
         samples_per_s = self.cfg.ppo.num_steps_per_env * self.env.num_envs / (collect_s + update_s)
-        mean_reward = float(np.mean(self._returns)) if self._returns else float("nan")
-        mean_length = float(np.mean(self._lengths)) if self._lengths else float("nan")
+        mean_reward = self.episodes.mean_reward()
+        mean_length = self.episodes.mean_length()
         row = {"iteration": self.iteration, "samples": self.total_samples,
                "wall_time": self.wall_time, "collection_time": collect_s,
                "update_time": update_s, "samples_per_s": samples_per_s,
@@ -273,8 +253,7 @@ class OnPolicyRunner:
         if self.adaptation is not None:
             model["adaptation"] = self.adaptation.state_dict()
         runner_state = {
-            "ep_return": self._ep_return, "ep_length": self._ep_length,
-            "returns": list(self._returns), "lengths": list(self._lengths),
+            **self.episodes.state_dict(),
             "total_samples": self.total_samples, "wall_time": self.wall_time,
             "best_reward": self.best_reward}
         if callable(getattr(self.env, "state_dict", None)) and self._env_started:
@@ -302,7 +281,7 @@ class OnPolicyRunner:
                              f"{dict(self.env.obs_sizes)}, {self.env.num_actions}")
         state = payload["runner_state"]
         # Another num_envs (a config change at resume): episodes restart, counters carry on.
-        same_envs = len(state["ep_return"]) == len(self._ep_return)
+        same_envs = len(state["ep_return"]) == self.env.num_envs
         model = payload["model"]
         try:
             self.actor_critic.load_state_dict(model["actor_critic"])
@@ -318,17 +297,13 @@ class OnPolicyRunner:
         if self.normalizer is not None:
             self.normalizer.load_state_dict(payload["normalizer"])
         self.iteration = int(payload["iteration"])
-        if same_envs:
-            self._ep_return[:] = state["ep_return"]
-            self._ep_length[:] = state["ep_length"]
-        self._returns.clear(), self._returns.extend(state["returns"])
-        self._lengths.clear(), self._lengths.extend(state["lengths"])
+        self.episodes.load_state_dict(state, episodes=same_envs)
         self.total_samples = int(state["total_samples"])
         self.wall_time = float(state["wall_time"])
         self.best_reward = float(state["best_reward"])
         self.env_restored = False
         if "env_state" in state and callable(getattr(self.env, "load_state_dict", None)):
-            why = (f"it holds {len(state['ep_return'])} envs, this run {len(self._ep_return)}"
+            why = (f"it holds {len(state['ep_return'])} envs, this run {self.env.num_envs}"
                    if not same_envs else None)
             if why is None:
                 try:
@@ -344,8 +319,7 @@ class OnPolicyRunner:
             self._env_started = True
         else:  # the env restarts: reset on the next learn()
             self._env_started = False
-            self._ep_return[:] = 0.0
-            self._ep_length[:] = 0
+            self.episodes.restart_episodes()
         set_rng_state(payload["rng"])
         self._resumed_at = self.iteration
         if self._logger is not None:

@@ -99,13 +99,18 @@ def resolve(args) -> tuple[TrainRunConfig, Path]:
         if (run_dir / "last.pt").exists():
             raise SystemExit(f"train.py: error: {run_dir} already holds a run; pass --resume "
                              f"{run_dir} or another --run-dir")
+    return with_counts(cfg, args), run_dir
+
+
+def with_counts(cfg, args):
+    """cfg with the command line's --workers and --iterations, checked, where given."""
     if args.workers is not None:
         check_number("--workers", args.workers, low=1, integer=True)
         cfg = dataclasses.replace(cfg, workers=args.workers)
     if args.iterations is not None:
         check_number("--iterations", args.iterations, low=0, integer=True)
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
-    return cfg, run_dir
+    return cfg
 
 
 def main(argv=None):
@@ -150,7 +155,7 @@ def main(argv=None):
         signal.signal(signal.SIGTERM, lambda *_: runner.request_stop())
         while runner.iteration < cfg.iterations and not runner.stop_requested:
             runner.learn(min(cfg.plot_every, cfg.iterations - runner.iteration))
-            _plot(run_dir)
+            plot_run(run_dir)
         if runner.stop_requested:
             print(f"train.py: stopped at iteration {runner.iteration}; resume with --resume "
                   f"{run_dir}", flush=True)
@@ -196,13 +201,13 @@ def make_rollout_env(cfg: TrainRunConfig, env_factory=None):
                                  action_bounds=bounds, mirror=mirror, malloc=cfg.malloc)
 
 
-def _plot(run_dir: Path) -> None:
+def plot_run(run_dir: Path, prog: str = "train.py") -> None:
     """Refreshes learning_curves.png; a plotting problem never stops training."""
     from training.plots import plot_progress
     try:
         plot_progress(run_dir / "progress.csv")
     except (OSError, ValueError) as e:
-        print(f"train.py: warning: learning curves not plotted: {e}", flush=True)
+        print(f"{prog}: warning: learning curves not plotted: {e}", flush=True)
 
 
 if __name__ == "__main__":

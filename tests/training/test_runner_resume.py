@@ -125,7 +125,7 @@ def test_resume_with_another_number_of_envs(tmp_path, capsys):
     grown = OnPolicyRunner(_NoStateToyEnv(more), cfg, tmp_path / "a")
     grown.resume(tmp_path / "a" / "last.pt")
     assert grown.iteration == 2 and grown.total_samples == runner.total_samples
-    assert not grown._ep_return.any() and not grown._ep_length.any()  # episodes restart
+    assert not grown.episodes.ep_return.any() and not grown.episodes.ep_length.any()  # restart
     for key, value in runner.actor_critic.state_dict().items():
         assert torch.equal(value, grown.actor_critic.state_dict()[key])
     grown.learn(1)
@@ -139,6 +139,6 @@ def test_resume_with_another_number_of_envs(tmp_path, capsys):
     said = capsys.readouterr().out
     assert "episodes in" in said and "restart (it holds 8 envs, this run 12)" in said
     assert restarted.iteration == 2 and not restarted.env_restored
-    assert not restarted._ep_return.any()
+    assert not restarted.episodes.ep_return.any()
     restarted.learn(1)
     assert restarted.total_samples == exact.total_samples + 12 * 8

@@ -1,0 +1,13 @@
+# DAgger distillation of a teacher into the depth student (training/dagger_runner.py):
+#   python training/train_student.py --teacher runs/teacher2/teacher.pt \
+#       --config training/configs/student.yaml --run-dir runs/student1
+# The env is the teacher's (its checkpoint's env config) with depth frames on; what this file
+# names merges over it. Depth frames cost ~4x a teacher env-step on this machine
+# (benchmarks/results/env_speed.txt, --depth) and ~34 MB per env.
+env:
+  num_envs: 20  # 10 per worker: one per curriculum kind of the teacher config
+dagger:
+  num_steps_per_window: 120  # EP: 5 x 24 steps per BPTT window and Adam step
+iterations: 3000
+workers: 2
+save_every: 10
