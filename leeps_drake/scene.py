@@ -100,14 +100,18 @@ def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
 
     scan_config adds a ScanDotSensor; depth_config a depth camera on the A1's D435i frame;
     policy (a systems.policy.PolicyCheckpoint) a PolicySystem driving the PdController (then
-    there is no exported `action` port); show_scans draws the scan dots in Meshcat;
+    there is no exported `action` port; a student's brings the depth camera of its env config,
+    which feeds it); show_scans draws the scan dots in Meshcat;
     sampled_outputs: the plant's use_sampled_output_ports (with a policy, True acts as the env
     at latency 0, False at latency 1: systems.policy.PolicySystem).
     """
     from leeps_drake.terrain.drake_geometry import add_tile_geometry
     tile = make_scene_tile(config) if tile is None else tile
-    if policy is not None and scan_config is None:
+    student = policy is not None and policy.kind == "student"
+    if policy is not None and scan_config is None and not student:
         scan_config = policy.env_config.scan
+    if student and depth_config is None:
+        depth_config = policy.env_config.depth
     builder = DiagramBuilder()
     plant, scene_graph, handles = add_plant_and_robot(builder, config, sampled_outputs)
     add_tile_geometry(plant, tile, friction=config.physics.friction)
@@ -121,21 +125,24 @@ def build_scene(config: SceneConfig, *, tile: Tile | None = None, meshcat=None,
                                           scan_config, grid=tile.grid)
         builder.ExportOutput(scan_sensor.GetOutputPort("terrain_scan"), "terrain_scan")
         builder.ExportOutput(scan_sensor.GetOutputPort("apex_scan"), "apex_scan")
-    target = tile.target
-    if policy is not None:
-        # The target the policy trained toward (EnvConfig.target_distance).
-        from leeps_drake.systems.policy import add_policy
-        from leeps_drake.terrain.curriculum import course_target
-        target = course_target(tile, policy.env_config.target_distance)
-        add_policy(builder, plant, scan_sensor, pd, handles, policy, target)
-    else:
-        builder.ExportInput(pd.get_input_port(), "action")
     depth = None
     if depth_config is not None:
         from leeps_drake.systems.depth_camera import add_depth_camera
         depth = add_depth_camera(builder, scene_graph, config=depth_config, plant=plant,
                                  camera_frame=handles.camera_frame)
         builder.ExportOutput(depth[1].GetOutputPort("processed_depth"), "depth")
+    target = tile.target
+    if policy is not None:
+        # The target the policy trained toward (EnvConfig.target_distance).
+        from leeps_drake.systems.policy import add_policy
+        from leeps_drake.terrain.curriculum import course_target
+        target = course_target(tile, policy.env_config.target_distance)
+        if student and depth_config != policy.env_config.depth:
+            raise ValueError("a student's depth camera is the one of its env config")
+        add_policy(builder, plant, scan_sensor, pd, handles, policy, target,
+                   depth_sensor=depth[0] if depth is not None else None)
+    else:
+        builder.ExportInput(pd.get_input_port(), "action")
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role

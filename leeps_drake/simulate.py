@@ -1,7 +1,9 @@
 """Run the A1 on one terrain tile: `python -m leeps_drake.simulate --terrain stairs ...`.
 
 Headless by default; `--html out.html` writes a self-contained Meshcat replay, `--meshcat`
-serves it live. `--policy stand` holds the default pose; `--policy PATH` runs a checkpoint.
+serves it live. `--policy stand` holds the default pose; `--policy PATH` runs a checkpoint: a
+teacher (training/train.py's) on scan dots, or a student (training/train_student.py's) on the
+depth camera it was trained with.
 """
 from __future__ import annotations
 
@@ -51,7 +53,7 @@ def run(args) -> dict:
             _fail(f"policy file {path} does not exist")
         from leeps_drake.systems.policy import load_policy_checkpoint
         try:
-            policy_ckpt = load_policy_checkpoint(path)
+            policy_ckpt = load_policy_checkpoint(path, students=True)
         except ValueError as e:
             _fail(str(e))
     base_cfg = policy_ckpt.env_config.scene if policy_ckpt is not None else SceneConfig()
@@ -68,7 +70,9 @@ def run(args) -> dict:
         from leeps_drake.systems.scan_dots import ScanDotConfig
         scan_cfg = ScanDotConfig()
     depth_cfg = None
-    if args.depth_png is not None:
+    if policy_ckpt is not None and policy_ckpt.kind == "student":
+        depth_cfg = policy_ckpt.env_config.depth  # the camera it was trained with
+    elif args.depth_png is not None:
         from leeps_drake.systems.depth_camera import DepthCameraConfig
         depth_cfg = DepthCameraConfig()
     scene = build_scene(config, meshcat=meshcat, scan_config=scan_cfg, depth_config=depth_cfg,
@@ -90,14 +94,14 @@ def run(args) -> dict:
     while t < args.duration - 1e-9:
         t = min(t + dt_frame, args.duration)
         sim.AdvanceTo(t)
-        if depth_cfg is not None:
+        if args.depth_png is not None:
             frames.append(np.array(scene.diagram.GetOutputPort("depth").Eval(ctx)))
     if args.html and scene.meshcat_visualizer is not None:
         scene.meshcat_visualizer.StopRecording()
         scene.meshcat_visualizer.PublishRecording()
         args.html.parent.mkdir(parents=True, exist_ok=True)
         args.html.write_text(meshcat.StaticHtml())
-    if depth_cfg is not None:
+    if args.depth_png is not None:
         save_depth_pngs(frames, depth_cfg, args.depth_png)
     pc = scene.plant.GetMyContextFromRoot(ctx)
     p = scene.plant.EvalBodyPoseInWorld(pc, scene.handles.base_body).translation()

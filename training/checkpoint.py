@@ -97,8 +97,12 @@ def save_checkpoint(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path
     return path
 
 
-def load_checkpoint(path: str | os.PathLike, expected_kind: str) -> dict[str, Any]:
-    """The payload at path; a one-line ValueError if it is not a leeps_drake `expected_kind`."""
+def load_checkpoint(path: str | os.PathLike, expected_kind: str | tuple[str, ...]
+                    ) -> dict[str, Any]:
+    """The payload at path; a one-line ValueError if it is not a leeps_drake `expected_kind`
+    (or one of several)."""
+    kinds = (expected_kind,) if isinstance(expected_kind, str) else tuple(expected_kind)
+    expected_kind = " or ".join(kinds)
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
@@ -109,7 +113,7 @@ def load_checkpoint(path: str | os.PathLike, expected_kind: str) -> dict[str, An
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path} is not a leeps_drake {expected_kind} checkpoint (no "
                          f"{FORMAT!r} format stamp)")
-    if data.get("kind") != expected_kind:
+    if data.get("kind") not in kinds:
         raise ValueError(f"{path} is not a leeps_drake {expected_kind} checkpoint (it holds a "
                          f"{data.get('kind')!r} checkpoint)")
     if data.get("format_version") != FORMAT_VERSION:

@@ -24,6 +24,7 @@ from leeps_drake.policies.depth_backbone import DepthBackboneConfig, mask_hidden
 from leeps_drake.policies.student import StudentPolicy
 from training.checkpoint import dataclass_from_dict, load_checkpoint, rng_state, save_checkpoint
 from training.interface import BatchedEnv
+from training.normalizer import ObservationNormalizer
 from training.optim import adam, load_state
 from training.teacher import Teacher, build_teacher
 from training.train_config import TeacherTrainConfig
@@ -136,6 +137,16 @@ def student_payload(student: StudentPolicy, trainer: DaggerTrainer, teacher: Tea
             "normalizer": teacher.normalizer.state_dict() if teacher.normalizer else None,
             "teacher_obs_sizes": teacher.obs_sizes, "obs_sizes": dict(obs_sizes),
             "num_actions": teacher.num_actions, "extra": extra or {}}
+
+
+def student_normalizer(payload: dict[str, Any]) -> ObservationNormalizer | None:
+    """The student's input normalizer (its teacher's, frozen) from a student payload."""
+    state = payload["normalizer"]
+    if state is None:
+        return None
+    normalizer = ObservationNormalizer(payload["teacher_obs_sizes"], groups=list(state["stats"]))
+    normalizer.load_state_dict(state)
+    return normalizer
 
 
 def save_student(path: str | Path, payload: dict[str, Any]) -> Path:

@@ -107,3 +107,85 @@ def test_a_student_checkpoint_is_not_a_teacher_to_distil(student_run, tmp_path):
     with pytest.raises(SystemExit, match="not a leeps_drake teacher checkpoint"):
         train_student.main(["--teacher", str(student_run / "last.pt"),
                             "--run-dir", str(tmp_path / "run")])
+
+
+def _student_paths(ck, steps: int, depth_phase: int):
+    """After each control step, the base position and the depth frame the student sees: in a
+    Drake diagram (PolicySystem on the RgbdSensor, plant with sampled output ports), and in
+    the env on the same tile without randomization, at latency 0 after one zero-action step,
+    its step clock started at depth_phase (its frames fall due on that clock)."""
+    import dataclasses
+
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+
+    from leeps_drake.config import TerrainConfig
+    from leeps_drake.env import LeepsEnv
+    from leeps_drake.observations import PROPRIO_SIZE
+    from leeps_drake.scene import build_scene
+    ec = ck.env_config
+    cur = dataclasses.replace(ec.curriculum, kinds=["flat"], eval_difficulty=0.0)
+    still = dataclasses.replace(ec.randomization, added_mass=[0.0, 0.0],
+                                motor_strength=[1.0, 1.0], friction=[1.0, 1.0],
+                                latency_steps=[0, 0], xy_noise=0.0, yaw_noise=0.0,
+                                joint_noise=0.0)
+    env = LeepsEnv(dataclasses.replace(ec, num_envs=1, randomization=still, curriculum=cur))
+    obs = env.reset()
+    env._steps = depth_phase
+    student, hidden = ck.student, ck.student.initial_hidden(1)
+    env_path, env_depth = [], []
+    for k in range(steps):
+        if k == 0:
+            a = np.zeros((1, 12))  # as the diagram's first step
+        else:
+            norm = ck.normalizer.normalize({g: obs[g] for g in student.input_groups})
+            with torch.no_grad():
+                a, hidden = student({g: torch.as_tensor(x) for g, x in norm.items()}, hidden)
+            a = a.numpy()
+        obs, *_ = env.step(a)
+        env_path.append(env.q_full[0, 4:7].copy())
+        env_depth.append(obs["depth"][0].copy())
+    scene = build_scene(dataclasses.replace(ec.scene, terrain=TerrainConfig(kind="flat")),
+                        tile=env.tiles[0], policy=ck)
+    sim = Simulator(scene.diagram)
+    ctx = sim.get_mutable_context()
+    scene.set_start(ctx)
+    sim.Initialize()
+    pc = scene.plant.GetMyContextFromRoot(ctx)
+    policy = scene.diagram.GetSubsystemByName("policy")
+    start = 12 + ec.history_length * PROPRIO_SIZE + 1 + student.initial_hidden(1).numel()
+    frame = ec.depth.out_height * ec.depth.out_width
+    path, depth = [], []
+    for k in range(steps):
+        sim.AdvanceTo(ec.control_dt * (k + 1))
+        path.append(scene.plant.GetPositions(pc)[4:7].copy())
+        x = policy.GetMyContextFromRoot(ctx).get_discrete_state(0).get_value()
+        depth.append(x[start:start + frame].copy())  # the oldest buffered frame: what it saw
+    return (np.array(path), np.array(depth)), (np.array(env_path), np.array(env_depth))
+
+
+def test_student_system_matches_the_env(student_run):
+    """The student in a Drake diagram (its depth camera an RgbdSensor) sees the frames it saw
+    in the training env and moves the robot as there, on the same tile, once the env's frames
+    fall due on the diagram's steps (the diagram renders at the episode start, one step after
+    the env's reset frame, and every frame period after); a clock one step off shows frames of
+    other states."""
+    import numpy as np
+
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ck = load_policy_checkpoint(student_run / "last.pt", students=True)
+    assert ck.kind == "student" and ck.teacher is None
+    d = ck.env_config.depth
+    every = int(round(1.0 / (d.update_rate * ck.env_config.control_dt)))
+    steps, settled = 4 * every, (d.latency_frames + 1) * every  # frames of shared states
+    (path, depth), (env_path, env_depth) = _student_paths(ck, steps, depth_phase=every - 1)
+    assert np.abs(path - env_path).max() < 2e-3
+    frame_err = np.abs(depth[settled:] - env_depth[settled:]).max()
+    assert frame_err < 5e-3, frame_err  # (normalized depth: 1 = 2 m)
+    _, (_, env_off) = _student_paths(ck, steps, depth_phase=every - 2)
+    assert np.abs(depth[settled:] - env_off[settled:]).max() > 10 * frame_err
+def test_simulate_runs_a_student_checkpoint(student_run):
+    from leeps_drake import simulate
+    out = simulate.run(simulate.parse_args(["--policy", str(student_run / "last.pt"),
+                                            "--duration", "0.5", "--terrain", "barrier"]))
+    assert out["final_base"][2] > 0.1
