@@ -1,12 +1,14 @@
-"""Success rates of a teacher checkpoint per terrain kind and difficulty (paper Fig. 4 style).
+"""Success rates of a teacher or student checkpoint per terrain kind and difficulty (Fig. 4).
 
     python training/evaluate.py --policy runs/teacher/last.pt [--kinds flat,stairs]
         [--difficulties 0,0.5,1] [--episodes 16] [--stochastic] [--out runs/teacher/eval.json]
         [--episodes-out runs/teacher/eval_episodes.jsonl] [--set "{env yaml}"]
 
-Every episode runs the deterministic policy (the Gaussian mean, on the privileged latent) in the
-training env with its domain randomization, on a fresh tile at the given difficulty, one episode
-per env; --stochastic adds the policy's Gaussian noise to that mean. Success = the episode
+Every episode runs the deterministic policy (a teacher's Gaussian mean, on the privileged
+latent; a student (training/train_student.py) on its depth frames and proprioception, its GRU
+state zeroed at the episode start) in the training env with its domain randomization, on a
+fresh tile at the given difficulty, one episode per env; --stochastic adds a teacher's Gaussian
+noise to that mean. Success = the episode
 runs to its time limit and the base ends within the env's success_radius (0.5 m) of the target
 (since 2026-12-20; before, a fall next to the target counted too). Prints a markdown table (with the median
 final distance to the target and why episodes ended: the time limit, a broken simulation, or
@@ -58,7 +60,8 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
     env_cfg = checkpoint.env_config
     cur = dataclasses.replace(env_cfg.curriculum, kinds=[kind], eval_difficulty=difficulty,
                               tile_refresh_episodes=1, kind_weights={})
-    teacher = checkpoint.teacher
+    if stochastic and checkpoint.kind == "student":
+        raise ValueError("a student acts deterministically: --stochastic is for teachers")
     noise = torch.Generator().manual_seed(seed)
     successes, traversed, distance, reasons = [], [], [], []
     round_ = 0
@@ -67,14 +70,15 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         cfg = dataclasses.replace(env_cfg, num_envs=n, seed=seed + round_, curriculum=cur)
         env = LeepsEnv(cfg)
         obs = env.reset()
+        actor = _Actor(checkpoint, n, noise if stochastic else None)
         finished = np.zeros(n, bool)
         if details is not None:
             tracker = (track or _EpisodeTrack)(env)
         while not finished.all():
             if details is not None:
                 tracker.before_step(env)
-            a = teacher.act_on_env(obs, noise if stochastic else None)
-            obs, _, done, _ = env.step(a.numpy())
+            obs, _, done, _ = env.step(actor.act(obs))
+            actor.ended(done)
             first = done & ~finished
             successes += env.last_success[first].tolist()
             traversed += env.last_traversed[first].tolist()
@@ -90,6 +94,34 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             "median_distance": float(np.nanmedian(distance)) if np.isfinite(distance).any()
             else None,
             "ended": {r: reasons.count(r) / len(reasons) for r in END_REASONS if r in reasons}}
+
+
+class _Actor:
+    """The checkpoint's actions on the env's raw observations: a teacher's (with `noise`, its
+    Gaussian noise too), or a student's with a GRU state per env."""
+
+    def __init__(self, checkpoint, num_envs: int, noise):
+        self.ck, self.noise = checkpoint, noise
+        if checkpoint.kind == "student":
+            self.hidden = checkpoint.student.initial_hidden(num_envs)
+
+    def act(self, obs) -> np.ndarray:
+        import torch
+        ck = self.ck
+        if ck.kind == "teacher":
+            return ck.teacher.act_on_env(obs, self.noise).numpy()
+        raw = {g: obs[g] for g in ck.student.input_groups}
+        norm = ck.normalizer.normalize(raw) if ck.normalizer is not None else raw
+        with torch.no_grad():
+            a, self.hidden = ck.student({g: torch.as_tensor(x) for g, x in norm.items()},
+                                        self.hidden)
+        return a.numpy()
+
+    def ended(self, done) -> None:
+        if self.ck.kind == "student" and done.any():
+            from leeps_drake.policies.depth_backbone import mask_hidden
+            import torch
+            self.hidden = mask_hidden(self.hidden, torch.from_numpy(done))
 
 
 EPISODE_FIELDS = {
@@ -212,7 +244,9 @@ def main(argv=None):
     if not args.policy.is_file():
         raise SystemExit(f"evaluate.py: error: policy file {args.policy} does not exist")
     try:
-        ckpt = load_policy_checkpoint(args.policy, args.overrides)
+        ckpt = load_policy_checkpoint(args.policy, args.overrides, students=True)
+        if args.stochastic and ckpt.kind == "student":
+            raise ValueError("a student acts deterministically: --stochastic is for teachers")
     except ValueError as e:
         raise SystemExit(f"evaluate.py: error: {e}")
     code = code_version()  # as imported (training/provenance.py)

@@ -189,3 +189,18 @@ def test_simulate_runs_a_student_checkpoint(student_run):
     out = simulate.run(simulate.parse_args(["--policy", str(student_run / "last.pt"),
                                             "--duration", "0.5", "--terrain", "barrier"]))
     assert out["final_base"][2] > 0.1
+
+
+def test_evaluate_reports_a_student_s_success_rate(student_run, tmp_path, capsys):
+    import json
+
+    from training import evaluate
+    out = tmp_path / "eval.json"
+    evaluate.main(["--policy", str(student_run / "last.pt"), "--kinds", "flat",
+                   "--difficulties", "0", "--episodes", "2", "--num-envs", "2",
+                   "--set", "{episode_length: 0.2, task_start: 0.1}", "--out", str(out)])
+    result = json.loads(out.read_text())["results"][0]
+    assert result["episodes"] == 2 and 0.0 <= result["success"] <= 1.0
+    assert "| flat | 0.00 | 2 |" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="a student acts deterministically"):
+        evaluate.main(["--policy", str(student_run / "last.pt"), "--stochastic"])
