@@ -11,7 +11,8 @@ The run keeps its own copy of the teacher (<run_dir>/teacher.pt), so that a resu
 the same teacher whatever became of the file it started from. Resuming restores the student,
 its optimizer, the iteration, RNG states, the env's exact state (LeepsEnv.state_dict, serial or
 over lockstep workers), the raw observations and the GRU state: N iterations straight equal
-N/2, resume, N/2 (tests/training/test_train_student.py).
+N/2, resume, N/2 (tests/training/test_train_student.py). A resume on another env layout
+(num_envs, workers, robots_per_world) restarts the episodes and keeps the curriculum levels.
 """
 # (No `from __future__ import annotations`: pydrake's typed YAML loader reads the config
 # dataclasses' field types, which must be types, not strings.)
@@ -198,7 +199,9 @@ class DaggerRunner:
 
     def resume(self, path: str | Path) -> dict:
         """Continue from this run's last.pt; returns its "extra" dict. A ValueError if it does
-        not fit (another env layout, another student shape)."""
+        not fit (another observation layout, another student shape). An env state that does
+        not fit this env (another num_envs, split over workers or Drake worlds) restarts the
+        episodes, with a line that says so; the curriculum levels then come from "extra"."""
         payload = load_checkpoint(path, "student")
         if payload["obs_sizes"] != dict(self.env.obs_sizes):
             raise ValueError(f"{path} was trained on obs_sizes {payload['obs_sizes']}; this env "
@@ -211,19 +214,32 @@ class DaggerRunner:
         self.trainer.load_state_dict(payload["optimizer"])
         self.iteration = int(payload["iteration"])
         state = payload["runner_state"]
-        if len(state["ep_return"]) != self.env.num_envs:
-            raise ValueError(f"{path} holds {len(state['ep_return'])} envs; this run has "
-                             f"{self.env.num_envs}")
-        self.episodes.load_state_dict(state)
         self.total_samples = int(state["total_samples"])
         self.wall_time = float(state["wall_time"])
+        restored, why = False, None
         if "obs" in state:
-            if "env_state" not in state or not callable(getattr(self.env, "load_state_dict",
-                                                                None)):
-                raise ValueError(f"{path} holds no env state this env can load")
-            self.env.load_state_dict(state["env_state"])
+            if len(state["ep_return"]) != self.env.num_envs:
+                why = f"it holds {len(state['ep_return'])} envs, this run {self.env.num_envs}"
+            else:
+                try:
+                    self.env.load_state_dict(state["env_state"])
+                    restored = True
+                except ValueError as e:
+                    why = str(e)
+        self.episodes.load_state_dict(state, episodes=restored)
+        if restored:
             self._obs = {g: np.array(a) for g, a in state["obs"].items()}
             self._hidden = torch.from_numpy(np.array(state["hidden"]))
+        else:  # the env is reset at the next learn(), its levels as they were
+            if why:
+                print(f"resume: the episodes in {path} restart ({why})", flush=True)
+            self._obs = None
+            self._hidden = self.student.initial_hidden(self.env.num_envs)
+            if "curriculum" in payload["extra"]:
+                try:
+                    self.env.load_curriculum_state(payload["extra"]["curriculum"])
+                except ValueError as e:  # kinds or levels changed in the config
+                    print(f"resume: curriculum levels restart: {e}", flush=True)
         set_rng_state(payload["rng"])
         self._resumed_at = self.iteration
         if self._logger is not None:

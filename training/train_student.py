@@ -141,7 +141,8 @@ def main(argv=None):
     try:
         try:
             runner = DaggerRunner(env, teacher, cfg, run_dir, extra_state=lambda: {
-                "env_config": dump_config(cfg.env), "teacher_path": cfg.teacher})
+                "env_config": dump_config(cfg.env), "teacher_path": cfg.teacher,
+                "curriculum": env.curriculum_state()})
             if args.resume is not None:
                 runner.resume(run_dir / "last.pt")
         except ValueError as e:

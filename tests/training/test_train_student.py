@@ -204,3 +204,13 @@ def test_evaluate_reports_a_student_s_success_rate(student_run, tmp_path, capsys
     assert "| flat | 0.00 | 2 |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="a student acts deterministically"):
         evaluate.main(["--policy", str(student_run / "last.pt"), "--stochastic"])
+
+
+def test_resume_on_another_env_layout_restarts_the_episodes(student_run, tmp_path, capsys):
+    import shutil
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(student_run, run_dir)
+    train_student.main(["--resume", str(run_dir), "--iterations", "4",
+                        "--set", "{env: {robots_per_world: 1}}"])
+    assert "the episodes in" in capsys.readouterr().out
+    assert [int(r["iteration"]) for r in _rows(run_dir)] == [0, 1, 2, 3]

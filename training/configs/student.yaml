@@ -6,6 +6,10 @@
 # (benchmarks/results/env_speed.txt, --depth) and ~34 MB per env.
 env:
   num_envs: 20  # 10 per worker: one per curriculum kind of the teacher config
+  # One robot per Drake world: a camera renders its whole world, so with the teacher's 10 a
+  # frame took 8.3 ms (stairs) against 2.6 with 1, and 16 envs stepped 0.13x against 0.25x the
+  # bare plant (benchmarks/results/env_speed.txt, --depth); the physics is no slower.
+  robots_per_world: 1
 dagger:
   num_steps_per_window: 120  # EP: 5 x 24 steps per BPTT window and Adam step
 iterations: 3000
