@@ -70,6 +70,9 @@ class DaggerTrainer:
             params += list(student.adaptation.parameters())
         if cfg.train_estimator and student.estimator is not None:
             params += list(student.estimator.parameters())
+        trained = {id(p) for p in params}
+        for p in student.parameters():  # the copies kept as the teacher had them
+            p.requires_grad_(id(p) in trained)
         self.params = params
         self.optimizer = adam(params, cfg.learning_rate)
 

@@ -212,6 +212,8 @@ class DaggerRunner:
             raise ValueError(f"{path} holds a student that does not fit this config's "
                              f"({str(e).splitlines()[-1].strip()})") from None
         self.trainer.load_state_dict(payload["optimizer"])
+        for group in self.trainer.optimizer.param_groups:  # the config's, if it changed
+            group["lr"] = self.cfg.dagger.learning_rate
         self.iteration = int(payload["iteration"])
         state = payload["runner_state"]
         self.total_samples = int(state["total_samples"])
@@ -235,7 +237,9 @@ class DaggerRunner:
                 print(f"resume: the episodes in {path} restart ({why})", flush=True)
             self._obs = None
             self._hidden = self.student.initial_hidden(self.env.num_envs)
-            if "curriculum" in payload["extra"]:
+            if "curriculum" not in payload["extra"]:
+                print(f"resume: curriculum levels restart ({path} holds none)", flush=True)
+            else:
                 try:
                     self.env.load_curriculum_state(payload["extra"]["curriculum"])
                 except ValueError as e:  # kinds or levels changed in the config

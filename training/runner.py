@@ -25,8 +25,8 @@ import torch
 
 from training.checkpoint import (dataclass_from_dict, load_checkpoint, rng_state,
                                  save_checkpoint, seed_everything, set_rng_state)
-from training.interface import BatchedEnv
 from training.episode_book import EpisodeBook
+from training.interface import BatchedEnv
 from training.logger import ProgressLogger
 from training.normalizer import ObservationNormalizer
 from training.ppo import PPO, env_mirror

@@ -67,7 +67,7 @@ def _teacher_named(paths, overrides) -> Path | None:
     """The `teacher:` the config files or --set name (the last one wins), before they load."""
     import yaml
     found = None
-    texts = [Path(p).read_text() for p in paths or [] if Path(p).is_file()]
+    texts = [Path(p).read_text() for p in paths or []]
     for text in texts + ([overrides] if overrides else []):
         try:
             data = yaml.safe_load(text)
@@ -79,11 +79,15 @@ def _teacher_named(paths, overrides) -> Path | None:
 
 
 def resolve(args) -> tuple[StudentRunConfig, Path]:
+    missing = [p for p in args.config or [] if not p.is_file()]
+    if missing:
+        raise ValueError(f"config file {missing[0]} does not exist")
     if args.resume is not None:
         if not (args.resume / "last.pt").is_file():
             raise ValueError(f"{args.resume} holds no last.pt to resume")
-        cfg = load_config(StudentRunConfig, args.config or args.resume / "config.yaml",
-                          args.overrides)
+        # The files and --set merge over the run's own resolved config.
+        cfg = _merge(load_config(StudentRunConfig, args.resume / "config.yaml"), args.config,
+                     args.overrides)
         run_dir = args.resume
     else:
         teacher = args.teacher or _teacher_named(args.config, args.overrides)
@@ -110,8 +114,6 @@ def resolve(args) -> tuple[StudentRunConfig, Path]:
 def _merge(cfg: StudentRunConfig, paths, overrides) -> StudentRunConfig:
     """The config files, then --set, merged over `cfg` (whose env is the teacher's)."""
     for p in map(Path, paths or []):
-        if not p.is_file():
-            raise FileNotFoundError(f"config file {p} does not exist")
         cfg = override_config(cfg, p.read_text(), where=str(p))
     return override_config(cfg, overrides)
 

@@ -51,6 +51,13 @@ def load_policy_checkpoint(path, env_overrides: str | None = None, *,
     env_config = override_config(EnvConfig(), env_text, where=f"{path}'s env_config")
     if env_overrides:
         env_config = override_config(env_config, env_overrides)
+        from leeps_drake.env import LeepsEnv
+        sizes, trained = LeepsEnv.observation_sizes(env_config), payload["obs_sizes"]
+        bad = [g for g in trained if sizes.get(g) != trained[g]]
+        if bad:
+            raise ValueError(f"with {env_overrides!r} the env gives {bad[0]!r} "
+                             f"{sizes.get(bad[0], 'not at all')} values; {path} was trained on "
+                             f"{trained[bad[0]]}")
     samples = int(payload.get("runner_state", {}).get("total_samples", -1))
     if payload["kind"] == "student":
         from training.dagger import load_student, student_normalizer
@@ -84,10 +91,11 @@ class PolicySystem(LeafSystem):
     the policy env config's DepthCameraConfig), rendered only when a frame is due.
     action: 12 residual joint angles, policy order; connect to PdController's action input.
     Discrete state: [action (12), proprio history (H * 46), episode time (1)], and for a student
-    its GRU state and its depth buffer (latency_frames + 1 processed frames, oldest first, as
-    the env's), updated every control_dt. A student's frame is due at the episode start (the
-    buffer filled with it) and every 1 / update_rate s after; the env renders on a clock of its
-    own steps, so its frames are as often but may be phased otherwise against an episode.
+    [its env steps (1), GRU state, depth buffer (latency_frames + 1 processed frames, oldest
+    first)], updated every control_dt. A student's frames fall due as the env's: at the first
+    update (the buffer filled with it) and then on the states the env renders, every
+    1 / update_rate s of its steps since its reset (the state this system reads is env step
+    round((t + the latency-0 step) / control_dt), unclamped past the episode length).
     Environment factors are the nominal ones (no randomization in this diagram) and the latency
     this diagram has, which depends on the plant (`latency_steps`):
 
@@ -168,7 +176,7 @@ class PolicySystem(LeafSystem):
                              f"not provide (it gives {sorted(self._student_sizes)})")
         self._depth = self.DeclareAbstractInputPort(
             "depth_image_32f", AbstractValue.Make(ImageDepth32F(d.width, d.height)))
-        return self._gru + self._slots * self._frame
+        return 1 + self._gru + self._slots * self._frame
 
     def _update(self, context, discrete_state):
         x = discrete_state.get_mutable_vector(self._xd).get_mutable_value()
@@ -235,10 +243,12 @@ class PolicySystem(LeafSystem):
         """As the env (LeepsEnv._observe_depth): a due frame is rendered from the state this
         update reads and pushed; the student sees the oldest of the buffer."""
         from leeps_drake.systems.depth_camera import preprocess_depth
-        start = 12 + self._H * obs_mod.PROPRIO_SIZE + 1
+        at = 12 + self._H * obs_mod.PROPRIO_SIZE + 1  # the env steps of the state read
+        # (At latency 0 the first state read is past the diagram's zero-action step: env step 1.)
+        step = int(old[at]) + 1 if t > 0.0 else int(self.latency_steps == 0)
+        start = at + 1
         hidden = old[start:start + self._gru]
         buf = old[start + self._gru:].reshape(self._slots, self._frame).copy()
-        step = int(round(t / self._dt))
         if t == 0.0 or step % self._depth_every == 0:
             image = self._depth.Eval(context).data[:, :, 0]
             frame = preprocess_depth(image, self._depth_cfg).ravel()
@@ -256,6 +266,7 @@ class PolicySystem(LeafSystem):
         with torch.no_grad():
             h = torch.tensor(hidden, dtype=torch.float32).reshape(1, 1, -1)
             action, h = self._student(self._normalize(b), h)
+        x[at] = step
         x[start:start + self._gru] = h.numpy().ravel()
         x[start + self._gru:] = buf.ravel()
         return action.numpy()[0]

@@ -88,6 +88,7 @@ def test_resume_is_exact(teacher_ckpt, tmp_path, workers):
 
 @pytest.mark.parametrize("argv, message", [
     (["--config", str(STUDENT_SMOKE)], "no teacher"),
+    (["--config", "/nonexistent.yaml"], "config file /nonexistent.yaml does not exist"),
     (["--teacher", "/nonexistent.pt"], "does not exist"),
     (["--teacher", "TEACHER", "--set", "{dagger: {window: 3}}"], "window"),
     (["--teacher", "TEACHER", "--set", "{env: {depth_enabled: false}}"], "depth_enabled"),
@@ -131,7 +132,7 @@ def _student_paths(ck, steps: int, depth_phase: int):
                                 joint_noise=0.0)
     env = LeepsEnv(dataclasses.replace(ec, num_envs=1, randomization=still, curriculum=cur))
     obs = env.reset()
-    env._steps = depth_phase
+    env._steps[:] = depth_phase
     student, hidden = ck.student, ck.student.initial_hidden(1)
     env_path, env_depth = [], []
     for k in range(steps):
@@ -153,7 +154,7 @@ def _student_paths(ck, steps: int, depth_phase: int):
     sim.Initialize()
     pc = scene.plant.GetMyContextFromRoot(ctx)
     policy = scene.diagram.GetSubsystemByName("policy")
-    start = 12 + ec.history_length * PROPRIO_SIZE + 1 + student.initial_hidden(1).numel()
+    start = 12 + ec.history_length * PROPRIO_SIZE + 2 + student.initial_hidden(1).numel()
     frame = ec.depth.out_height * ec.depth.out_width
     path, depth = [], []
     for k in range(steps):
@@ -166,9 +167,9 @@ def _student_paths(ck, steps: int, depth_phase: int):
 
 def test_student_system_matches_the_env(student_run):
     """The student in a Drake diagram (its depth camera an RgbdSensor) sees the frames it saw
-    in the training env and moves the robot as there, on the same tile, once the env's frames
-    fall due on the diagram's steps (the diagram renders at the episode start, one step after
-    the env's reset frame, and every frame period after); a clock one step off shows frames of
+    in the training env and moves the robot as there, on the same tile: after the first frame
+    (the diagram's is of the state after its zero-action step, the env's of the reset state),
+    its frames are of the states the env renders; an env clock one step off renders frames of
     other states."""
     import numpy as np
 
@@ -178,12 +179,48 @@ def test_student_system_matches_the_env(student_run):
     d = ck.env_config.depth
     every = int(round(1.0 / (d.update_rate * ck.env_config.control_dt)))
     steps, settled = 4 * every, (d.latency_frames + 1) * every  # frames of shared states
-    (path, depth), (env_path, env_depth) = _student_paths(ck, steps, depth_phase=every - 1)
+    (path, depth), (env_path, env_depth) = _student_paths(ck, steps, depth_phase=0)
     assert np.abs(path - env_path).max() < 2e-3
-    frame_err = np.abs(depth[settled:] - env_depth[settled:]).max()
-    assert frame_err < 5e-3, frame_err  # (normalized depth: 1 = 2 m)
-    _, (_, env_off) = _student_paths(ck, steps, depth_phase=every - 2)
-    assert np.abs(depth[settled:] - env_off[settled:]).max() > 10 * frame_err
+
+    def differing(a, b):  # pixels off by over 1 cm (normalized depth: 1 = 2 m), per frame
+        return (np.abs(a[settled:] - b[settled:]) > 0.005).sum(axis=1)
+    # (a pixel or two on an edge the 0.2 mm apart poses see otherwise)
+    assert differing(depth, env_depth).max() <= 5, differing(depth, env_depth)
+    _, (_, env_off) = _student_paths(ck, steps, depth_phase=1)
+    assert differing(depth, env_off).min() > 50, differing(depth, env_off)
+
+
+def test_student_system_counts_env_steps_past_the_episode_length(student_run):
+    """Its frame clock is not the episode clock, which stops at the episode length: past it,
+    frames still fall due once per frame period, not at every step."""
+    import dataclasses
+
+    from pydrake.systems.analysis import Simulator
+
+    from leeps_drake.config import TerrainConfig
+    from leeps_drake.observations import PROPRIO_SIZE
+    from leeps_drake.scene import build_scene
+    from leeps_drake.systems.policy import load_policy_checkpoint
+    ck = load_policy_checkpoint(student_run / "last.pt", students=True)
+    ec = dataclasses.replace(ck.env_config, episode_length=0.1, task_start=0.05)
+    scene = build_scene(dataclasses.replace(ec.scene, terrain=TerrainConfig(kind="flat")),
+                        policy=dataclasses.replace(ck, env_config=ec))
+    sim = Simulator(scene.diagram)
+    scene.set_start(sim.get_mutable_context())
+    sim.Initialize()
+    at = 12 + ec.history_length * PROPRIO_SIZE + 1
+    policy = scene.diagram.GetSubsystemByName("policy")
+    frame = ec.depth.out_height * ec.depth.out_width
+    frames = []
+    for k in range(20):
+        sim.AdvanceTo(ec.control_dt * (k + 1))
+        x = policy.GetMyContextFromRoot(sim.get_context()).get_discrete_state(0).get_value()
+        frames.append(x[-frame:].copy())  # the newest frame
+    assert x[at - 1] == ec.episode_length and x[at] == 20  # (env step 1 at the first update)
+    changes = sum(not (a == b).all() for a, b in zip(frames, frames[1:]))
+    assert changes <= 4, changes  # at env steps 5, 10, 15, 20
+
+
 def test_simulate_runs_a_student_checkpoint(student_run):
     from leeps_drake import simulate
     out = simulate.run(simulate.parse_args(["--policy", str(student_run / "last.pt"),
@@ -204,6 +241,29 @@ def test_evaluate_reports_a_student_s_success_rate(student_run, tmp_path, capsys
     assert "| flat | 0.00 | 2 |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="a student acts deterministically"):
         evaluate.main(["--policy", str(student_run / "last.pt"), "--stochastic"])
+    with pytest.raises(SystemExit, match="the env gives 'depth' not at all values"):
+        evaluate.main(["--policy", str(student_run / "last.pt"), "--set",
+                       "{depth_enabled: false}"])
+
+
+def test_resume_merges_changes_over_the_run_s_config(student_run, tmp_path):
+    """--set and --config on resume change only what they name (the env stays the run's), and
+    a new learning rate reaches the optimizer, whose saved state would restore the old one."""
+    import shutil
+
+    from leeps_drake.config import load_config
+    from training.dagger_runner import StudentRunConfig
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(student_run, run_dir)
+    over = tmp_path / "over.yaml"
+    over.write_text("save_every: 2\n")
+    train_student.main(["--resume", str(run_dir), "--iterations", "4", "--config", str(over),
+                        "--set", "{dagger: {learning_rate: 0.0005}}"])
+    cfg = load_config(StudentRunConfig, run_dir / "config.yaml")
+    assert cfg.save_every == 2 and cfg.dagger.learning_rate == 0.0005
+    assert cfg.env.num_envs == 2 and cfg.env.depth_enabled  # the run's, not EnvConfig's
+    state = load_checkpoint(run_dir / "last.pt", "student")["optimizer"]["optimizer"]
+    assert all(g["lr"] == 0.0005 for g in state["param_groups"])
 
 
 def test_resume_on_another_env_layout_restarts_the_episodes(student_run, tmp_path, capsys):
