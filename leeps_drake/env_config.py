@@ -183,7 +183,10 @@ class EnvConfig:
     # Envs per Drake world (one plant and one Context stepping them together; env_instance.py;
     # a solver failure resets the whole world). 20 envs driven by the teacher (iteration
     # 19120, benchmarks/results/teacher_env.txt): 1868-1959 env-steps/s with 10 per world,
-    # 1842-1924 with 5, 1611-1656 with 1 and 1548-1703 with 20.
+    # 1842-1924 with 5, 1611-1656 with 1 and 1548-1703 with 20. With depth frames use 1: a camera
+    # renders its whole world (8 robots: 8.3 ms a frame on stairs, 1 robot: 2.6 ms), so 16 envs
+    # stepped 0.13x the bare plant with 10 per world and 0.25x with 1 (training/configs/
+    # student.yaml; benchmarks/results/env_speed.txt, 2026-12-25).
     robots_per_world: int = 10
     scan: ScanDotConfig = field(default_factory=ScanDotConfig)
     rewards: dict[str, float] = field(default_factory=default_reward_weights)
