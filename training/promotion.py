@@ -1,7 +1,7 @@
 """The promotion check of a teacher checkpoint: the evaluation suite, then a table against another.
 
     python -m training.promotion --policy COPY_OF_LAST.pt --tag 61000 [--against 52380]
-        [--dir runs/teacher2] [--compare-only]
+        [--dir runs/teacher2] [--against-dir DIR] [--groups goal32,tunnel] [--compare-only]
 
 Runs in DIR, with `training/evaluate.py` (deterministic policy, 8 envs at a time) and
 `training.gait`, the groups that runs/teacher2 promotes teacher.pt by:
@@ -29,7 +29,11 @@ aside: evaluations under other episode rules are not comparable (`--allow-code-c
 the table anyway); where a file does not record it, a note below the table says so. The sums
 are taken from the episode records by the present success definition (group_success).
 `--compare-only` reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the
-file a running training rewrites.
+file a running training rewrites. A student checkpoint (training/train_student.py) runs the same
+groups on the same episodes, without the gait (gait.py walks teachers): with `--dir
+runs/student1 --against-dir runs/teacher2 --against 75300s` the table is the student against its
+teacher, episode by episode (Table I's teacher / student rows). `--groups` runs and compares only
+the groups it names.
 """
 from __future__ import annotations
 
@@ -65,11 +69,13 @@ def _write_stdout_of(fn, argv: list[str], path: Path) -> None:
 
 def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT_ARGS,
               num_envs: int = 8) -> None:
-    """Every group of `suite` (and the gait) not yet in out_dir, as evaluate.py writes it."""
+    """Every group of `suite` (and, for a teacher, the gait) not yet in out_dir, as evaluate.py
+    writes it."""
     from training import evaluate, gait
     from training.checkpoint import load_checkpoint
     out_dir.mkdir(parents=True, exist_ok=True)
-    iteration, code = load_checkpoint(policy, "teacher")["iteration"], code_version()
+    payload = load_checkpoint(policy, ("teacher", "student"))
+    iteration, code = payload["iteration"], code_version()
     for group, args in suite:
         stem = out_dir / f"eval_{tag}_{group}"
         if _reusable(stem.with_suffix(".json"), iteration, code):
@@ -80,6 +86,8 @@ def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT
                                          "--episodes-out", str(stem) + "_episodes.jsonl"],
                          stem.with_suffix(".md"))
     gait_json = out_dir / f"gait_{tag}.json"
+    if payload["kind"] == "student" or gait_args is None:
+        return
     if not _reusable(gait_json, iteration, code):
         print("promotion: gait", flush=True)
         _write_stdout_of(gait.main, ["--policy", str(policy), *gait_args, "--out",
@@ -133,12 +141,16 @@ def group_success(out_dir: Path, tag: str, group: str) -> tuple[float, int]:
     return sum(sum(v) / len(v) for v in cells.values()), len(cells)
 
 
-def paired_episodes(out_dir: Path, tag: str, against: str, group: str) -> tuple[int, int] | None:
+def paired_episodes(out_dir: Path, tag: str, against: str, group: str,
+                    against_dir: Path | None = None) -> tuple[int, int] | None:
     """(episodes where `tag` succeeded and `against` did not, and the reverse), pairing the
     group's episodes by cell, round and env; None if either file's records carry no round and
-    env (written before 2026-12-25) or they are not the same episodes."""
+    env (written before 2026-12-25) or they are not the same episodes. `against`'s files are
+    in against_dir (default: out_dir)."""
+    dirs = {tag: out_dir, against: against_dir or out_dir}
+
     def outcomes(t):
-        path = out_dir / f"eval_{t}_{group}_episodes.jsonl"
+        path = dirs[t] / f"eval_{t}_{group}_episodes.jsonl"
         rows = [json.loads(line) for line in path.read_text().splitlines()]
         if not rows or any("round" not in r or "env" not in r for r in rows):
             return None
@@ -151,20 +163,23 @@ def paired_episodes(out_dir: Path, tag: str, against: str, group: str) -> tuple[
 
 
 def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
-            allow_code_change: bool = False) -> tuple[str, bool]:
+            allow_code_change: bool = False, against_dir: Path | None = None) -> tuple[str, bool]:
     """A markdown table of the groups' summed successes, and whether `tag` is even or better
     than `against` in every group. ValueError if a group ran with other settings, or on other
-    env code (unless allow_code_change); groups whose code is not recorded get a note."""
+    env code (unless allow_code_change); groups whose code is not recorded get a note.
+    `against`'s files are in against_dir (default: out_dir)."""
+    against_dir = against_dir or out_dir
+    dirs = {tag: out_dir, against: against_dir}
     lines = [f"| group (cells) | {tag} | {against} | episodes {tag} won / lost |",
              "|---|---|---|---|"]
     notes = []
     even_or_better = True
     for group, _ in suite:
         a, n = group_success(out_dir, tag, group)
-        b, m = group_success(out_dir, against, group)
+        b, m = group_success(against_dir, against, group)
         if n != m:
             raise ValueError(f"group {group}: {tag} has {n} cells, {against} {m}")
-        ja, jb = (json.loads((out_dir / f"eval_{t}_{group}.json").read_text())
+        ja, jb = (json.loads((dirs[t] / f"eval_{t}_{group}.json").read_text())
                   for t in (tag, against))
         for key in SETTINGS:
             if ja.get(key) != jb.get(key):
@@ -179,12 +194,12 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
         if not same:
             notes.append(group)
         even_or_better &= a >= b - 1e-9
-        pairs = paired_episodes(out_dir, tag, against, group)
+        pairs = paired_episodes(out_dir, tag, against, group, against_dir)
         won_lost = "--" if pairs is None else f"{pairs[0]} / {pairs[1]}"
         lines.append(f"| {group} ({n}) | {a:.2f} | {b:.2f} | {won_lost} |")
     gaits = []
     for t in (tag, against):
-        path = out_dir / f"gait_{t}.json"
+        path = dirs[t] / f"gait_{t}.json"
         if path.is_file():
             g = json.loads(path.read_text())
             gaits.append(f"{g['forward_speed']:.2f} m/s, roll {g['roll_mean']:+.2f}, mirror "
@@ -205,20 +220,34 @@ def main(argv=None) -> int:
     ap.add_argument("--against", default=None, help="tag of the outputs to compare with")
     ap.add_argument("--dir", type=Path, default=Path("runs/teacher2"),
                     help="where the outputs are written and read")
+    ap.add_argument("--against-dir", type=Path, default=None,
+                    help="where the --against tag's outputs are (default: --dir)")
+    ap.add_argument("--groups", default=None,
+                    help=f"comma list of the groups to run and compare (default: all of "
+                    f"{', '.join(g for g, _ in SUITE)})")
     ap.add_argument("--compare-only", action="store_true", help="run nothing, only compare")
     ap.add_argument("--allow-code-change", action="store_true",
                     help="compare groups that ran on other env code (with a note)")
     args = ap.parse_args(argv)
+    suite = SUITE
+    if args.groups is not None:
+        names = args.groups.split(",")
+        unknown = [g for g in names if g not in dict(SUITE)]
+        if unknown:
+            raise SystemExit(f"promotion.py: error: unknown group(s) {', '.join(unknown)}; "
+                             f"known: {', '.join(g for g, _ in SUITE)}")
+        suite = [(g, a) for g, a in SUITE if g in names]
     if not args.compare_only:
         if args.policy is None:
             raise SystemExit("promotion.py: error: --policy is needed unless --compare-only")
         if not args.policy.is_file():
             raise SystemExit(f"promotion.py: error: policy file {args.policy} does not exist")
-        run_suite(args.policy, args.tag, args.dir)
+        run_suite(args.policy, args.tag, args.dir, suite=suite)
     if args.against is not None:
         try:
-            table, ok = compare(args.dir, args.tag, args.against,
-                                allow_code_change=args.allow_code_change)
+            table, ok = compare(args.dir, args.tag, args.against, suite=suite,
+                                allow_code_change=args.allow_code_change,
+                                against_dir=args.against_dir)
         except (FileNotFoundError, ValueError) as e:
             raise SystemExit(f"promotion.py: error: {e}")
         print(table)

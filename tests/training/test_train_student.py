@@ -274,3 +274,19 @@ def test_resume_on_another_env_layout_restarts_the_episodes(student_run, tmp_pat
                         "--set", "{env: {robots_per_world: 1}}"])
     assert "the episodes in" in capsys.readouterr().out
     assert [int(r["iteration"]) for r in _rows(run_dir)] == [0, 1, 2, 3]
+
+
+def test_promotion_compares_a_student_with_its_teacher_episode_by_episode(
+        student_run, teacher_ckpt, tmp_path, capsys):
+    from training import promotion
+    suite = [("flat", ["--kinds", "flat", "--difficulties", "0", "--episodes", "2",
+                       "--set", "{episode_length: 0.2, task_start: 0.1}"])]
+    promotion.run_suite(student_run / "last.pt", "s", tmp_path / "student", suite=suite,
+                        num_envs=2)
+    promotion.run_suite(teacher_ckpt, "t", tmp_path / "teacher", suite=suite, gait_args=None,
+                        num_envs=2)
+    assert not (tmp_path / "student" / "gait_s.json").exists()  # gait.py walks teachers
+    table, _ = promotion.compare(tmp_path / "student", "s", "t", suite=suite,
+                                 against_dir=tmp_path / "teacher")
+    row = next(line for line in table.splitlines() if line.startswith("| flat (1)"))
+    assert row.count("|") == 5 and row.split("|")[4].strip() != "--"  # episodes paired
