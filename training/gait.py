@@ -1,4 +1,4 @@
-"""How a teacher checkpoint walks: per joint and per base axis, over its deterministic episodes.
+"""How a teacher or student checkpoint walks: per joint and per base axis, over its episodes.
 
     python -m training.gait --policy runs/teacher2/last.pt [--kind flat] [--difficulty 0]
         [--envs 8] [--seconds 3] [--skip 0.5] [--mirrored] [--out gait.json]
@@ -12,7 +12,8 @@ fresh tiles of one kind and difficulty, and averages from --skip seconds in to -
   (reward_params.soft_dof_pos_limit);
 * the base: mean roll and pitch [rad] and forward speed [m/s];
 * the mirror error: the mean over joints and steps of (mu(mirror(o)) - mirror(mu(o)))^2, PPO's
-  mirror loss (ppo.mirror_loss_coef) on these states: 0 for a left-right symmetric policy.
+  mirror loss (ppo.mirror_loss_coef) on these states: 0 for a left-right symmetric policy (a
+  teacher's only: a depth image has no mirror in the env's layout, so a student's is None).
 
 --mirrored acts with the policy's mirror image, a -> mirror(mu(mirror(o))): with a correct mirror
 it walks as well as the policy itself, with roll (and the legs' roles) swapped left for right.
@@ -56,13 +57,13 @@ def episode_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--seconds", type=float, default=3.0)
 
 
-def load_policy_or_exit(path: Path, tool: str):
-    """The checkpoint at path (systems/policy.load_policy_checkpoint), or SystemExit with one
-    line naming the tool and the missing file."""
+def load_policy_or_exit(path: Path, tool: str, students: bool = False):
+    """The checkpoint at path (systems/policy.load_policy_checkpoint; a student's too if the
+    tool takes them), or SystemExit with one line naming the tool and the missing file."""
     from leeps_drake.systems.policy import load_policy_checkpoint
     if not path.is_file():
         raise SystemExit(f"{tool}: error: policy file {path} does not exist")
-    return load_policy_checkpoint(path)
+    return load_policy_checkpoint(path, students=students)
 
 
 def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
@@ -77,26 +78,38 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
     from training.mirror import ObservationMirror
     if not 0.0 <= skip < seconds:
         raise ValueError(f"need 0 <= skip < seconds, got skip {skip}, seconds {seconds}")
+    from training.evaluate import _Actor
+    student = checkpoint.kind == "student"
+    if student and mirrored:
+        raise ValueError("--mirrored needs a teacher: a student's depth image has no mirror")
     cfg = checkpoint.env_config
     env = fixed_difficulty_env(checkpoint, kind, difficulty, envs, seed)
     teacher = checkpoint.teacher
     lo_a, hi_a = env.action_bounds
     lo_q, hi_q = rew.soft_joint_limits(Q_LOWER, Q_UPPER, cfg.reward_params.soft_dof_pos_limit)
-    mirror = ObservationMirror(env.mirror, teacher.obs_sizes, teacher.obs_sizes, env.num_actions)
-    if teacher.normalizer is not None:
-        mirror.set_normalization(*teacher.normalizer.affine(), teacher.normalizer.clip)
+    if student:
+        actor = _Actor(checkpoint, envs, None)
+    else:
+        mirror = ObservationMirror(env.mirror, teacher.obs_sizes, teacher.obs_sizes,
+                                   env.num_actions)
+        if teacher.normalizer is not None:
+            mirror.set_normalization(*teacher.normalizer.affine(), teacher.normalizer.clip)
     obs = env.reset()
     alive = np.ones(envs, bool)
     dq, act, base = [], [], []  # per kept step: (N, 12), (N, 12), (N, 3); NaN once ended
     mirror_sq = []  # per kept step: (N,) mean over joints of the squared mirror error
     for step in range(int(round(seconds / cfg.control_dt))):
-        with torch.no_grad():
-            o = {g: torch.as_tensor(x) for g, x in
-                 teacher.normalize({g: obs[g] for g in teacher.obs_sizes}).items()}
-            a_t = teacher.act(o, estimated_priv=False, adapted_latent=False)
-            a_m = teacher.act(mirror.observations(o), estimated_priv=False, adapted_latent=False)
-            err = (a_m - mirror.actions(a_t)).square().mean(-1).numpy()
-            a = (mirror.actions(a_m) if mirrored else a_t).numpy()
+        if student:
+            a, err = actor.act(obs), np.full(envs, np.nan)
+        else:
+            with torch.no_grad():
+                o = {g: torch.as_tensor(x) for g, x in
+                     teacher.normalize({g: obs[g] for g in teacher.obs_sizes}).items()}
+                a_t = teacher.act(o, estimated_priv=False, adapted_latent=False)
+                a_m = teacher.act(mirror.observations(o), estimated_priv=False,
+                                  adapted_latent=False)
+                err = (a_m - mirror.actions(a_t)).square().mean(-1).numpy()
+                a = (mirror.actions(a_m) if mirrored else a_t).numpy()
         if step * cfg.control_dt >= skip - 1e-9:
             q, v = env.q_full, env.v_full
             roll, pitch = roll_pitch_of(quat_to_matrix(q[:, 0:4]))
@@ -106,6 +119,8 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
             mirror_sq.append(np.where(alive, err, np.nan))
             base.append(np.stack([roll, pitch, v[:, 3]], axis=1) * keep)
         obs, _, done, _ = env.step(a)
+        if student:
+            actor.ended(done)
         alive &= ~done
     dq, act, base = np.array(dq), np.array(act), np.array(base)
     q = dq + DEFAULT_Q
@@ -122,7 +137,7 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
             "roll_mean": float(np.nanmean(base[..., 0])),
             "pitch_mean": float(np.nanmean(base[..., 1])),
             "forward_speed": float(np.nanmean(base[..., 2])),
-            "mirror_error": float(np.nanmean(np.array(mirror_sq)))}
+            "mirror_error": None if student else float(np.nanmean(np.array(mirror_sq)))}
 
 
 def main(argv=None):
@@ -135,7 +150,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     code = code_version()  # as imported (training/provenance.py)
     try:
-        ckpt = load_policy_or_exit(args.policy, "gait.py")
+        ckpt = load_policy_or_exit(args.policy, "gait.py", students=True)
         r = gait(ckpt, args.kind, args.difficulty, args.envs, args.seconds, args.skip,
                  mirrored=args.mirrored)
     except ValueError as e:
@@ -143,9 +158,10 @@ def main(argv=None):
     print(f"{args.policy}: iteration {ckpt.iteration}; {args.kind} d = {args.difficulty}, "
           f"{args.envs} episodes, t = {args.skip}-{args.seconds} s"
           + (", the policy's mirror image" if args.mirrored else ""))
+    mirror = ("--" if r["mirror_error"] is None else f"{r['mirror_error']:.3f} (mean squared "
+              "action units)")
     print(f"base: roll {r['roll_mean']:+.2f} rad, pitch {r['pitch_mean']:+.2f} rad, forward "
-          f"{r['forward_speed']:.2f} m/s; mirror error {r['mirror_error']:.3f} (mean squared "
-          "action units)")
+          f"{r['forward_speed']:.2f} m/s; mirror error {mirror}")
     print("| joint | q - q_default mean | std | action mean | action saturated | beyond soft "
           "limit |\n|---|---|---|---|---|---|")
     for n, j in r["joints"].items():

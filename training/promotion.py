@@ -30,9 +30,9 @@ the table anyway); where a file does not record it, a note below the table says 
 are taken from the episode records by the present success definition (group_success).
 `--compare-only` reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the
 file a running training rewrites. A student checkpoint (training/train_student.py) runs the same
-groups on the same episodes, without the gait (gait.py walks teachers): with `--dir
+groups on the same episodes: with `--dir
 runs/student1 --against-dir runs/teacher2 --against 75300s` the table is the student against its
-teacher, episode by episode (Table I's teacher / student rows). `--groups` runs and compares only
+teacher, episode by episode (its gait has no mirror error). `--groups` runs and compares only
 the groups it names.
 """
 from __future__ import annotations
@@ -86,7 +86,7 @@ def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT
                                          "--episodes-out", str(stem) + "_episodes.jsonl"],
                          stem.with_suffix(".md"))
     gait_json = out_dir / f"gait_{tag}.json"
-    if payload["kind"] == "student" or gait_args is None:
+    if gait_args is None:
         return
     if not _reusable(gait_json, iteration, code):
         print("promotion: gait", flush=True)
@@ -202,8 +202,9 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
         path = dirs[t] / f"gait_{t}.json"
         if path.is_file():
             g = json.loads(path.read_text())
+            mirror = "--" if g["mirror_error"] is None else f"{g['mirror_error']:.2f}"
             gaits.append(f"{g['forward_speed']:.2f} m/s, roll {g['roll_mean']:+.2f}, mirror "
-                         f"error {g['mirror_error']:.2f}")
+                         f"error {mirror}")
         else:
             gaits.append("--")
     lines.append(f"| gait on flat | {gaits[0]} | {gaits[1]} | |")

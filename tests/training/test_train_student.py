@@ -281,12 +281,14 @@ def test_promotion_compares_a_student_with_its_teacher_episode_by_episode(
     from training import promotion
     suite = [("flat", ["--kinds", "flat", "--difficulties", "0", "--episodes", "2",
                        "--set", "{episode_length: 0.2, task_start: 0.1}"])]
+    gait = ["--kind", "flat", "--envs", "1", "--seconds", "0.6"]
     promotion.run_suite(student_run / "last.pt", "s", tmp_path / "student", suite=suite,
+                        gait_args=gait, num_envs=2)
+    promotion.run_suite(teacher_ckpt, "t", tmp_path / "teacher", suite=suite, gait_args=gait,
                         num_envs=2)
-    promotion.run_suite(teacher_ckpt, "t", tmp_path / "teacher", suite=suite, gait_args=None,
-                        num_envs=2)
-    assert not (tmp_path / "student" / "gait_s.json").exists()  # gait.py walks teachers
     table, _ = promotion.compare(tmp_path / "student", "s", "t", suite=suite,
                                  against_dir=tmp_path / "teacher")
     row = next(line for line in table.splitlines() if line.startswith("| flat (1)"))
     assert row.count("|") == 5 and row.split("|")[4].strip() != "--"  # episodes paired
+    gait_row = next(line for line in table.splitlines() if line.startswith("| gait"))
+    assert "mirror error --" in gait_row.split("|")[2]  # the student's: no mirror
