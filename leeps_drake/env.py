@@ -31,7 +31,7 @@ from leeps_drake.env_config import (COURSE_LENGTH, CurriculumConfig, EnvConfig, 
 from leeps_drake.contacts import foot_forces_from_generalized
 from leeps_drake.env_instance import NQ, NV, EnvRobot, EnvWorld, box_keys, standing_q
 from leeps_drake.observations import FACTOR_SIZE, PRIV_SIZE, PROPRIO_SIZE
-from leeps_drake.robot import DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
+from leeps_drake.robot import CAMERA_PITCH, DEFAULT_Q, EFFORT_LIMIT, Q_LOWER, Q_UPPER
 from leeps_drake.symmetry import mirror_spec
 from leeps_drake.systems.depth_camera import preprocess_depth
 from leeps_drake.systems.pd_controller import effective_action_range, joint_targets
@@ -179,6 +179,7 @@ class LeepsEnv:
             self._depth_every = int(round(1.0 / (d.update_rate * config.control_dt)))
             self._depth_buf = np.zeros((n, d.latency_frames + 1, d.out_height * d.out_width),
                                        np.float32)
+            self.camera_pitch = np.full(n, CAMERA_PITCH)  # [rad] each env's, this episode
 
     @property
     def mirror(self) -> dict:
@@ -286,6 +287,7 @@ class LeepsEnv:
             "episode_sums": {k: v.copy() for k, v in self.episode_sums.items()},
             "obs": {k: v.copy() for k, v in self.obs.items()},
             "depth_buf": self._depth_buf.copy() if self.cfg.depth_enabled else None,
+            "camera_pitch": self.camera_pitch.copy() if self.cfg.depth_enabled else None,
             "tiles": [{"kind": kind, "difficulty": d, "rng": rng_state,
                        "boxes": tile_digest(tile)}
                       for (kind, d, rng_state), tile in zip(self._tile_source, self.tiles)],
@@ -338,6 +340,9 @@ class LeepsEnv:
             np.copyto(self.obs[k], v)
         if self.cfg.depth_enabled:
             np.copyto(self._depth_buf, state["depth_buf"])
+            np.copyto(self.camera_pitch, state["camera_pitch"])
+            for i, (w, k) in enumerate(zip(self._world, self._robot)):
+                self.worlds[w].set_camera_pitch(k, self.camera_pitch[i])
         self._base()  # the kinematics the next step's contacts and observations reuse
 
     def _check_state(self, state: dict) -> None:
@@ -358,6 +363,9 @@ class LeepsEnv:
         if bad:
             raise ValueError(f"the saved env state's {', '.join(bad)} have other shapes than "
                              f"these envs': another config")
+        if self.cfg.depth_enabled and state.get("camera_pitch") is None:
+            raise ValueError("the saved env state holds no depth camera pitches (written "
+                             "before they were randomized, or without depth frames)")
         if len(state["pools"]) != len(self.worlds) or any(
                 len(p) != w.num_robots for p, w in zip(state["pools"], self.worlds)):
             raise ValueError("the saved env state has another split into Drake worlds "
@@ -536,6 +544,8 @@ class LeepsEnv:
                 world.set_tile(k, self.tiles[j])
             world.set_dynamics(k, added_mass=self.added_mass[j],
                                motor_strength=self.motor_strength[j], friction=self.friction[j])
+            if self.cfg.depth_enabled:
+                world.set_camera_pitch(k, self.camera_pitch[j])
             world.set_state(k, self.q_full[j], self.v_full[j])
         return self.instances[i]
 
@@ -592,6 +602,10 @@ class LeepsEnv:
             inst.world.set_dynamics(inst.k, added_mass=self.added_mass[i],
                                     motor_strength=self.motor_strength[i],
                                     friction=self.friction[i])
+            if cfg.depth_enabled:
+                noise = np.radians(rc.camera_pitch_noise)
+                self.camera_pitch[i] = CAMERA_PITCH + rng.uniform(-noise, noise)
+                inst.world.set_camera_pitch(inst.k, self.camera_pitch[i])
             x, y, z, yaw = tile.start_xyz_yaw
             x += rng.uniform(-rc.xy_noise, rc.xy_noise)
             y += rng.uniform(-rc.xy_noise, rc.xy_noise)

@@ -52,6 +52,9 @@ class RandomizationConfig:
     xy_noise: float = 0.2  # [m] start position, uniform +-
     yaw_noise: float = 0.3  # [rad] start heading, uniform +-
     joint_noise: float = 0.1  # [rad] start joint angles, uniform +-
+    # [deg] the depth camera's pitch about its mount's, uniform +-, per episode (EP: +-5 deg per
+    # env); drawn only with depth frames on, so the teacher's episodes do not change
+    camera_pitch_noise: float = 5.0
 
     def validate(self):
         check_interval("randomization.added_mass", self.added_mass)
@@ -62,7 +65,7 @@ class RandomizationConfig:
                        low_open=True)
         check_interval("randomization.friction", self.friction, low=0.0, low_open=True)
         check_interval("randomization.latency_steps", self.latency_steps, low=0, integer=True)
-        for name in ("xy_noise", "yaw_noise", "joint_noise"):
+        for name in ("xy_noise", "yaw_noise", "joint_noise", "camera_pitch_noise"):
             check_number(f"randomization.{name}", getattr(self, name), low=0.0)
 
 

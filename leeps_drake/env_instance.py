@@ -38,7 +38,7 @@ from pydrake.systems.primitives import Demultiplexer
 from leeps_drake.config import SceneConfig
 from leeps_drake.env_config import ADDED_MASS_INERTIA
 from leeps_drake.robot import (BASE_BODY, CALF_NAMES, DEFAULT_Q, THIGH_NAMES, add_a1,
-                               set_motor_strength)
+                               camera_pose_in_base, set_motor_strength)
 from leeps_drake.scene import add_plant, point_contact_scene_graph_config
 from leeps_drake.systems.pd_controller import PdController
 from leeps_drake.terrain.heightmap import FLOOR_SIZE, FLOOR_Z
@@ -247,6 +247,11 @@ class EnvWorld:
         """Raw depth (H, W) [m] of robot k's D435i at the current state (renders now)."""
         return np.array(self.depth_sensors[k].depth_image_32F_output_port().Eval(
             self._depth_contexts[k]).data[:, :, 0])
+
+    def set_camera_pitch(self, k: int, pitch: float) -> None:
+        """Robot k's D435i pitched down by `pitch` [rad] on its mount (robot.camera_pose_in_base;
+        the model's own is robot.CAMERA_PITCH), in this world's Context."""
+        self.depth_sensors[k].SetX_PB(self._depth_contexts[k], camera_pose_in_base(pitch))
 
     def _parked(self, k: int, j: int) -> Convex:
         return box_hull(np.array([0.1 * (j % 32), 0.1 * (j // 32), PARK_Z]) + self.offsets[k],

@@ -4,7 +4,8 @@ import numpy as np
 from leeps_drake.config import load_config
 from leeps_drake.env import EnvConfig, LeepsEnv
 
-STILL = "randomization: {xy_noise: 0.0, yaw_noise: 0.0, joint_noise: 0.0}"
+STILL = ("randomization: {xy_noise: 0.0, yaw_noise: 0.0, joint_noise: 0.0, "
+         "camera_pitch_noise: 0.0}")
 
 
 def _env(kind, difficulty, extra=""):
@@ -57,3 +58,22 @@ def test_env_runs_the_combined_course_on_a_longer_map():
     for _ in range(3):
         obs, *_ = env.step(np.zeros((2, 12)))
     assert all(np.isfinite(v).all() for v in obs.values())
+
+
+def test_camera_pitch_is_drawn_per_episode_and_moves_the_view():
+    """With camera_pitch_noise each episode's camera pitches by its own draw on the mount (the
+    same state seen from two draws differs); with 0 every env sees from the model's pitch."""
+    from leeps_drake.robot import CAMERA_PITCH
+    env = _env("flat", 0.0, ", num_envs: 2, randomization: {xy_noise: 0.0, yaw_noise: 0.0, "
+               "joint_noise: 0.0, camera_pitch_noise: 5.0}")
+    obs = env.reset()
+    pitch = env.camera_pitch.copy()
+    assert np.all(np.abs(pitch - CAMERA_PITCH) <= np.radians(5.0)) and pitch[0] != pitch[1]
+    # The two envs stand on the same tile in the same state: only the pitch differs.
+    assert np.abs(obs["depth"][0] - obs["depth"][1]).max() > 0.05
+    env.worlds[env._world[1]].set_camera_pitch(env._robot[1], pitch[0])
+    same = env.instances[0].render_depth(), env.instances[1].render_depth()
+    np.testing.assert_allclose(same[0], same[1], atol=1e-4)
+    still = _env("flat", 0.0)
+    still.reset()
+    assert still.camera_pitch[0] == CAMERA_PITCH

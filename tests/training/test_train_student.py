@@ -129,7 +129,7 @@ def _student_paths(ck, steps: int, depth_phase: int):
     still = dataclasses.replace(ec.randomization, added_mass=[0.0, 0.0],
                                 motor_strength=[1.0, 1.0], friction=[1.0, 1.0],
                                 latency_steps=[0, 0], xy_noise=0.0, yaw_noise=0.0,
-                                joint_noise=0.0)
+                                joint_noise=0.0, camera_pitch_noise=0.0)
     env = LeepsEnv(dataclasses.replace(ec, num_envs=1, randomization=still, curriculum=cur))
     obs = env.reset()
     env._steps[:] = depth_phase
