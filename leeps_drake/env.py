@@ -180,6 +180,9 @@ class LeepsEnv:
             self._depth_buf = np.zeros((n, d.latency_frames + 1, d.out_height * d.out_width),
                                        np.float32)
             self.camera_pitch = np.full(n, CAMERA_PITCH)  # [rad] each env's, this episode
+            # A stream of its own, so that the env draws the same tiles, dynamics and starts
+            # with depth frames as without (a student's episodes pair with its teacher's).
+            self.camera_rng = np.random.default_rng([config.seed, int(self.env_ids[0]), 2])
 
     @property
     def mirror(self) -> dict:
@@ -287,7 +290,9 @@ class LeepsEnv:
             "episode_sums": {k: v.copy() for k, v in self.episode_sums.items()},
             "obs": {k: v.copy() for k, v in self.obs.items()},
             "depth_buf": self._depth_buf.copy() if self.cfg.depth_enabled else None,
-            "camera_pitch": self.camera_pitch.copy() if self.cfg.depth_enabled else None,
+            **({"camera_pitch": self.camera_pitch.copy(),
+                "camera_rng": self.camera_rng.bit_generator.state}
+               if self.cfg.depth_enabled else {}),
             "tiles": [{"kind": kind, "difficulty": d, "rng": rng_state,
                        "boxes": tile_digest(tile)}
                       for (kind, d, rng_state), tile in zip(self._tile_source, self.tiles)],
@@ -341,6 +346,7 @@ class LeepsEnv:
         if self.cfg.depth_enabled:
             np.copyto(self._depth_buf, state["depth_buf"])
             np.copyto(self.camera_pitch, state["camera_pitch"])
+            self.camera_rng.bit_generator.state = state["camera_rng"]
             for i, (w, k) in enumerate(zip(self._world, self._robot)):
                 self.worlds[w].set_camera_pitch(k, self.camera_pitch[i])
         self._base()  # the kinematics the next step's contacts and observations reuse
@@ -363,7 +369,7 @@ class LeepsEnv:
         if bad:
             raise ValueError(f"the saved env state's {', '.join(bad)} have other shapes than "
                              f"these envs': another config")
-        if self.cfg.depth_enabled and state.get("camera_pitch") is None:
+        if self.cfg.depth_enabled and state.get("camera_rng") is None:
             raise ValueError("the saved env state holds no depth camera pitches (written "
                              "before they were randomized, or without depth frames)")
         if len(state["pools"]) != len(self.worlds) or any(
@@ -604,7 +610,7 @@ class LeepsEnv:
                                     friction=self.friction[i])
             if cfg.depth_enabled:
                 noise = np.radians(rc.camera_pitch_noise)
-                self.camera_pitch[i] = CAMERA_PITCH + rng.uniform(-noise, noise)
+                self.camera_pitch[i] = CAMERA_PITCH + self.camera_rng.uniform(-noise, noise)
                 inst.world.set_camera_pitch(inst.k, self.camera_pitch[i])
             x, y, z, yaw = tile.start_xyz_yaw
             x += rng.uniform(-rc.xy_noise, rc.xy_noise)

@@ -251,7 +251,9 @@ class EnvWorld:
     def set_camera_pitch(self, k: int, pitch: float) -> None:
         """Robot k's D435i pitched down by `pitch` [rad] on its mount (robot.camera_pose_in_base;
         the model's own is robot.CAMERA_PITCH), in this world's Context."""
-        self.depth_sensors[k].SetX_PB(self._depth_contexts[k], camera_pose_in_base(pitch))
+        sensor = self.depth_sensors[k]
+        sensor.SetX_PB(sensor.GetMyMutableContextFromRoot(self.context),
+                       camera_pose_in_base(pitch))
 
     def _parked(self, k: int, j: int) -> Convex:
         return box_hull(np.array([0.1 * (j % 32), 0.1 * (j // 32), PARK_Z]) + self.offsets[k],

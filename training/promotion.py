@@ -45,6 +45,8 @@ from pathlib import Path
 from training.provenance import code_version, same_code
 
 SETTINGS = ("seed", "num_envs", "stochastic", "overrides")  # must match between compared tags
+# An episode's randomization (evaluate.EPISODE_FIELDS): two records of one episode share it.
+EPISODE_DRAWS = ("friction", "motor_strength", "latency", "added_mass")
 
 # (group, evaluate.py arguments); every group runs 8 envs at a time.
 SUITE: list[tuple[str, list[str]]] = [
@@ -69,8 +71,8 @@ def _write_stdout_of(fn, argv: list[str], path: Path) -> None:
 
 def run_suite(policy: Path, tag: str, out_dir: Path, suite=SUITE, gait_args=GAIT_ARGS,
               num_envs: int = 8) -> None:
-    """Every group of `suite` (and, for a teacher, the gait) not yet in out_dir, as evaluate.py
-    writes it."""
+    """Every group of `suite` (and the gait, unless gait_args is None) not yet in out_dir, as
+    evaluate.py and gait.py write them."""
     from training import evaluate, gait
     from training.checkpoint import load_checkpoint
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -147,19 +149,20 @@ def paired_episodes(out_dir: Path, tag: str, against: str, group: str,
     group's episodes by cell, round and env; None if either file's records carry no round and
     env (written before 2026-12-25) or they are not the same episodes. `against`'s files are
     in against_dir (default: out_dir)."""
-    dirs = {tag: out_dir, against: against_dir or out_dir}
-
-    def outcomes(t):
-        path = dirs[t] / f"eval_{t}_{group}_episodes.jsonl"
+    def outcomes(t, where):
+        path = where / f"eval_{t}_{group}_episodes.jsonl"
         rows = [json.loads(line) for line in path.read_text().splitlines()]
         if not rows or any("round" not in r or "env" not in r for r in rows):
             return None
+        # (with the episode's draws, which the same episodes share)
         return {(r["kind"], round(r["difficulty"], 9), r["round"], r["env"]):
-                bool(r["success"]) and r["ended"] == "time_out" for r in rows}
-    a, b = outcomes(tag), outcomes(against)
-    if a is None or b is None or a.keys() != b.keys():
+                (bool(r["success"]) and r["ended"] == "time_out",
+                 tuple(r.get(f) for f in EPISODE_DRAWS)) for r in rows}
+    a, b = outcomes(tag, out_dir), outcomes(against, against_dir or out_dir)
+    if a is None or b is None or a.keys() != b.keys() or any(
+            a[k][1] != b[k][1] for k in a):
         return None
-    return sum(a[k] and not b[k] for k in a), sum(b[k] and not a[k] for k in a)
+    return (sum(a[k][0] and not b[k][0] for k in a), sum(b[k][0] and not a[k][0] for k in a))
 
 
 def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
@@ -169,7 +172,7 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
     env code (unless allow_code_change); groups whose code is not recorded get a note.
     `against`'s files are in against_dir (default: out_dir)."""
     against_dir = against_dir or out_dir
-    dirs = {tag: out_dir, against: against_dir}
+    sides = ((tag, out_dir), (against, against_dir))
     lines = [f"| group (cells) | {tag} | {against} | episodes {tag} won / lost |",
              "|---|---|---|---|"]
     notes = []
@@ -179,8 +182,8 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
         b, m = group_success(against_dir, against, group)
         if n != m:
             raise ValueError(f"group {group}: {tag} has {n} cells, {against} {m}")
-        ja, jb = (json.loads((dirs[t] / f"eval_{t}_{group}.json").read_text())
-                  for t in (tag, against))
+        ja, jb = (json.loads((where / f"eval_{t}_{group}.json").read_text())
+                  for t, where in sides)
         for key in SETTINGS:
             if ja.get(key) != jb.get(key):
                 raise ValueError(f"group {group}: {tag} ran with {key} {ja.get(key)!r}, "
@@ -198,8 +201,8 @@ def compare(out_dir: Path, tag: str, against: str, suite=SUITE,
         won_lost = "--" if pairs is None else f"{pairs[0]} / {pairs[1]}"
         lines.append(f"| {group} ({n}) | {a:.2f} | {b:.2f} | {won_lost} |")
     gaits = []
-    for t in (tag, against):
-        path = dirs[t] / f"gait_{t}.json"
+    for t, where in sides:
+        path = where / f"gait_{t}.json"
         if path.is_file():
             g = json.loads(path.read_text())
             mirror = "--" if g["mirror_error"] is None else f"{g['mirror_error']:.2f}"

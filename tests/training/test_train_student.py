@@ -290,5 +290,17 @@ def test_promotion_compares_a_student_with_its_teacher_episode_by_episode(
                                  against_dir=tmp_path / "teacher")
     row = next(line for line in table.splitlines() if line.startswith("| flat (1)"))
     assert row.count("|") == 5 and row.split("|")[4].strip() != "--"  # episodes paired
+    # The same episodes: depth frames draw from a stream of their own (the camera pitch), so
+    # the student's env deals the teacher's tiles, dynamics and starts.
+    import json
+    records = [[json.loads(x) for x in (tmp_path / d / f"eval_{t}_flat_episodes.jsonl")
+                .read_text().splitlines()] for d, t in (("student", "s"), ("teacher", "t"))]
+    for a, b in zip(*records):
+        assert [a[f] for f in promotion.EPISODE_DRAWS] == [b[f] for f in promotion.EPISODE_DRAWS]
+    bad = tmp_path / "teacher" / "eval_t_flat_episodes.jsonl"
+    bad.write_text("".join(json.dumps({**r, "friction": r["friction"] + 0.1}) + "\n"
+                           for r in records[1]))
+    assert promotion.paired_episodes(tmp_path / "student", "s", "t", "flat",
+                                     tmp_path / "teacher") is None  # other draws: not paired
     gait_row = next(line for line in table.splitlines() if line.startswith("| gait"))
     assert "mirror error --" in gait_row.split("|")[2]  # the student's: no mirror
