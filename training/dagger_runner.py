@@ -219,7 +219,9 @@ class DaggerRunner:
         self.total_samples = int(state["total_samples"])
         self.wall_time = float(state["wall_time"])
         restored, why = False, None
-        if "obs" in state:
+        if "obs" in state and "env_state" not in state:
+            why = f"{path} holds no env state"
+        elif "obs" in state:
             if len(state["ep_return"]) != self.env.num_envs:
                 why = f"it holds {len(state['ep_return'])} envs, this run {self.env.num_envs}"
             else:

@@ -21,8 +21,9 @@ there is not run again, so an interrupted check goes on where it stopped; a file
 iteration, or one written on other env code (training/provenance.py), is an error instead of a
 result. Then it prints, per group, the summed success of TAG and of AGAINST (read from the same
 files of that tag), the episodes TAG won and lost against AGAINST's same episodes (where both
-files pair them by round and env: from 2026-12-25), and whether TAG is even or better in every
-group: the rule for promoting it.
+files pair all of a group's episodes by round and env, from 2026-12-25, and every pair's draws
+of randomization agree), and whether TAG is even or better in every group: the rule for
+promoting it.
 Both tags' groups must have run with the same settings (seed, envs, stochastic, overrides) and,
 where the files record it (from 2026-12-25), on the same env code, docstrings and comments
 aside: evaluations under other episode rules are not comparable (`--allow-code-change` prints
@@ -31,7 +32,7 @@ are taken from the episode records by the present success definition (group_succ
 `--compare-only` reads both tags' files and runs nothing. Evaluate a copy of last.pt, not the
 file a running training rewrites. A student checkpoint (training/train_student.py) runs the same
 groups on the same episodes: with `--dir
-runs/student1 --against-dir runs/teacher2 --against 75300s` the table is the student against its
+runs/student1 --against-dir runs/teacher2 --against 75300u` the table is the student against its
 teacher, episode by episode (its gait has no mirror error). `--groups` runs and compares only
 the groups it names.
 """

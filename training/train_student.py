@@ -83,6 +83,9 @@ def resolve(args) -> tuple[StudentRunConfig, Path]:
     if missing:
         raise ValueError(f"config file {missing[0]} does not exist")
     if args.resume is not None:
+        if args.teacher is not None:
+            raise ValueError("--teacher has no effect on --resume: a run labels with its own "
+                             "teacher.pt")
         if not (args.resume / "last.pt").is_file():
             raise ValueError(f"{args.resume} holds no last.pt to resume")
         # The files and --set merge over the run's own resolved config.
@@ -151,7 +154,8 @@ def main(argv=None):
             raise SystemExit(f"{PROG}: error: {e}")
         # Only a run that starts or resumes writes to its directory.
         run_dir.mkdir(parents=True, exist_ok=True)
-        if args.resume is None:
+        if args.resume is None and not (run_teacher.exists() and
+                                        run_teacher.samefile(cfg.teacher)):
             shutil.copyfile(cfg.teacher, run_teacher)
         save_config(cfg, run_dir)
         with open(run_dir / "commands.txt", "a") as f:

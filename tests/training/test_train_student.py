@@ -304,3 +304,8 @@ def test_promotion_compares_a_student_with_its_teacher_episode_by_episode(
                                      tmp_path / "teacher") is None  # other draws: not paired
     gait_row = next(line for line in table.splitlines() if line.startswith("| gait"))
     assert "mirror error --" in gait_row.split("|")[2]  # the student's: no mirror
+
+
+def test_a_resume_keeps_its_own_teacher(student_run, teacher_ckpt):
+    with pytest.raises(SystemExit, match="--teacher has no effect on --resume"):
+        train_student.main(["--resume", str(student_run), "--teacher", str(teacher_ckpt)])
