@@ -105,9 +105,10 @@ def main(argv=None):
             for world, a, tau in zip(env.worlds, acts, taus):
                 step_world(world, a, tau, cfg.control_dt)
         alone.append((time.perf_counter() - t0) / (args.steps // 10) / env.num_envs)
+    ratio = np.median(inside) / np.median(alone)
     print(f"16 envs' worlds ({len(env.worlds)}), physics per env-step [us]: inside env.step "
           f"{' '.join(f'{t * 1e6:.0f}' for t in inside)}; stepped back to back "
-          f"{' '.join(f'{t * 1e6:.0f}' for t in alone)}  (x{np.median(inside) / np.median(alone):.2f})")
+          f"{' '.join(f'{t * 1e6:.0f}' for t in alone)}  (x{ratio:.2f})")
 
 
 if __name__ == "__main__":
