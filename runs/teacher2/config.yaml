@@ -96,6 +96,7 @@ env:
     xy_noise: 0.2
     yaw_noise: 0.3
     joint_noise: 0.1
+    camera_pitch_noise: 5.0
   termination:
     max_roll: 1.0
     max_pitch: 1.5
