@@ -70,7 +70,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
         cfg = dataclasses.replace(env_cfg, num_envs=n, seed=seed + round_, curriculum=cur)
         env = LeepsEnv(cfg)
         obs = env.reset()
-        actor = _Actor(checkpoint, n, noise if stochastic else None)
+        actor = PolicyActor(checkpoint, n, noise if stochastic else None)
         finished = np.zeros(n, bool)
         if details is not None:
             tracker = (track or _EpisodeTrack)(env)
@@ -96,7 +96,7 @@ def evaluate(checkpoint, kind: str, difficulty: float, episodes: int, num_envs: 
             "ended": {r: reasons.count(r) / len(reasons) for r in END_REASONS if r in reasons}}
 
 
-class _Actor:
+class PolicyActor:
     """The checkpoint's actions on the env's raw observations: a teacher's (with `noise`, its
     Gaussian noise too), or a student's with a GRU state per env."""
 

@@ -78,7 +78,7 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
     from training.mirror import ObservationMirror
     if not 0.0 <= skip < seconds:
         raise ValueError(f"need 0 <= skip < seconds, got skip {skip}, seconds {seconds}")
-    from training.evaluate import _Actor
+    from training.evaluate import PolicyActor
     student = checkpoint.kind == "student"
     if student and mirrored:
         raise ValueError("--mirrored needs a teacher: a student's depth image has no mirror")
@@ -88,7 +88,7 @@ def gait(checkpoint, kind: str = "flat", difficulty: float = 0.0, envs: int = 8,
     lo_a, hi_a = env.action_bounds
     lo_q, hi_q = rew.soft_joint_limits(Q_LOWER, Q_UPPER, cfg.reward_params.soft_dof_pos_limit)
     if student:
-        actor = _Actor(checkpoint, envs, None)
+        actor = PolicyActor(checkpoint, envs, None)
     else:
         mirror = ObservationMirror(env.mirror, teacher.obs_sizes, teacher.obs_sizes,
                                    env.num_actions)

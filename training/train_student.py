@@ -55,12 +55,9 @@ def parse_args(argv=None):
 
 def teacher_env_config(path: Path) -> EnvConfig:
     """The env config a train.py checkpoint embeds."""
+    from leeps_drake.systems.policy import checkpoint_env_config
     from training.checkpoint import load_checkpoint
-    payload = load_checkpoint(path, "teacher")
-    text = payload.get("extra", {}).get("env_config")
-    if text is None:
-        raise ValueError(f"{path} holds no env_config: it was not written by training/train.py")
-    return override_config(EnvConfig(), text, where=f"{path}'s env_config")
+    return checkpoint_env_config(load_checkpoint(path, "teacher"), path)
 
 
 def _teacher_named(paths, overrides) -> Path | None:

@@ -39,16 +39,11 @@ def load_policy_checkpoint(path, env_overrides: str | None = None, *,
     ValueError if it is neither); env_overrides: YAML merged over its env config (a tool's
     --set), validated."""
     from leeps_drake.config import override_config
-    from leeps_drake.env import EnvConfig
     from training.checkpoint import load_checkpoint
     from training.teacher import load_teacher
     path = Path(path)
     payload = load_checkpoint(path, ("teacher", "student") if students else "teacher")
-    env_text = payload.get("extra", {}).get("env_config")
-    if env_text is None:
-        raise ValueError(f"{path} holds no env_config: it was not written by training/train.py "
-                         f"or train_student.py")
-    env_config = override_config(EnvConfig(), env_text, where=f"{path}'s env_config")
+    env_config = checkpoint_env_config(payload, path)
     if env_overrides:
         env_config = override_config(env_config, env_overrides)
         from leeps_drake.env import LeepsEnv
@@ -67,6 +62,18 @@ def load_policy_checkpoint(path, env_overrides: str | None = None, *,
                                 student=student, normalizer=student_normalizer(payload))
     return PolicyCheckpoint(path=path, teacher=load_teacher(path), env_config=env_config,
                             iteration=int(payload["iteration"]), samples=samples)
+
+
+def checkpoint_env_config(payload: dict, path):
+    """The env config a train.py or train_student.py checkpoint's payload embeds (one clear
+    ValueError if it holds none)."""
+    from leeps_drake.config import override_config
+    from leeps_drake.env import EnvConfig
+    text = payload.get("extra", {}).get("env_config")
+    if text is None:
+        raise ValueError(f"{path} holds no env_config: it was not written by training/train.py "
+                         f"or train_student.py")
+    return override_config(EnvConfig(), text, where=f"{path}'s env_config")
 
 
 class PolicySystem(LeafSystem):
