@@ -23,12 +23,14 @@ problem, which the step then reuses from Drake's cache (bitwise the same states 
 ports, 2-9% less physics time: no step memory to copy, no reaction forces). A control period is
 therefore `begin_step` (write the actions, take all but its last physics step), the reads of
 that last step's contacts, and `finish_step`; `step` does both for callers that read nothing.
+
+Depth cameras, when asked for, live in a diagram of their own (env_cameras.EnvCameras: why
+there) that copies this world's positions in before a frame.
 """
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import (AddContactMaterial, Box, Convex, GeometryInstance,
-                              PerceptionProperties, ProximityProperties, Rgba, RoleAssign)
+from pydrake.geometry import AddContactMaterial, Box, Convex, ProximityProperties, RoleAssign
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia
@@ -36,16 +38,17 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
 from leeps_drake.config import SceneConfig
+from leeps_drake.env_cameras import EnvCameras
 from leeps_drake.env_config import ADDED_MASS_INERTIA
 from leeps_drake.robot import (BASE_BODY, CALF_NAMES, DEFAULT_Q, THIGH_NAMES, add_a1,
-                               camera_pose_in_base, set_motor_strength)
+                               set_motor_strength)
 from leeps_drake.scene import add_plant, point_contact_scene_graph_config
 from leeps_drake.systems.pd_controller import PdController
+from leeps_drake.terrain.drake_geometry import BOX_CORNERS
 from leeps_drake.terrain.heightmap import FLOOR_SIZE, FLOOR_Z
 from leeps_drake.terrain.tile import Tile
 
 PARK_Z = -50.0  # [m] unused pool boxes wait far below the floor, culled by the broadphase
-_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * 0.5
 
 # Contact slots returned by EnvWorld.read_contacts.
 FOOT_SLOTS = 4
@@ -63,7 +66,7 @@ NQ, NV = 19, 18  # one robot's positions [quat wxyz, xyz, joints] and velocities
 def box_hull(center, size, rotation) -> Convex:
     """A box as the Convex hull of its 8 corners, in the world frame (from the points: no OBJ
     text to format and parse, and no rounding of the corners)."""
-    verts = (_CORNERS * size) @ np.asarray(rotation).T + center
+    verts = (BOX_CORNERS * size) @ np.asarray(rotation).T + center
     return Convex(np.ascontiguousarray(verts.T), "box")
 
 
@@ -72,28 +75,6 @@ def box_keys(tile: Tile) -> list[bytes]:
     rows = np.concatenate([tile.box_centers, tile.box_sizes,
                            tile.box_rotations.reshape(-1, 9)], axis=1)
     return [r.tobytes() for r in rows]
-
-
-def _perception() -> PerceptionProperties:
-    props = PerceptionProperties()
-    props.AddProperty("phong", "diffuse", Rgba(0.7, 0.6, 0.5, 1.0))
-    return props
-
-
-def _add_sensor_only(builder, scene_graph, plant, handles, depth_config, name="depth_camera"):
-    from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
-    from pydrake.systems.sensors import RgbdSensor
-
-    from leeps_drake.systems.depth_camera import depth_render_camera
-    if not scene_graph.HasRenderer(depth_config.renderer_name):
-        scene_graph.AddRenderer(depth_config.renderer_name,
-                                MakeRenderEngineVtk(RenderEngineVtkParams()))
-    frame = handles.camera_frame
-    sensor = builder.AddNamedSystem(name, RgbdSensor(
-        plant.GetBodyFrameIdOrThrow(frame.body().index()), frame.GetFixedPoseInBodyFrame(),
-        depth_render_camera(depth_config)))
-    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    return sensor
 
 
 def combined_friction_to_foot(mu: float, terrain_mu: float = 1.0) -> float:
@@ -114,9 +95,10 @@ class EnvWorld:
     def __init__(self, config: SceneConfig, pool_sizes, depth=None,
                  added_mass_inertia: str = "scaled"):
         """pool_sizes: terrain boxes per robot (one entry per robot). depth: a
-        DepthCameraConfig to mount a D435i (RgbdSensor, RenderEngineVtk) on every robot and give
-        the terrain pools a perception role; None renders nothing. added_mass_inertia: how
-        set_dynamics adds mass to the trunk (RandomizationConfig.added_mass_inertia)."""
+        DepthCameraConfig to mount a D435i (RgbdSensor, RenderEngineVtk) on every robot, in a
+        diagram of its own (env_cameras.EnvCameras) that sees each robot's tile as one perception
+        Mesh; None renders nothing. added_mass_inertia: how set_dynamics adds mass to the trunk
+        (RandomizationConfig.added_mass_inertia)."""
         if added_mass_inertia not in ADDED_MASS_INERTIA:
             raise ValueError(f"unknown added_mass_inertia {added_mass_inertia!r}; known: "
                              f"{', '.join(ADDED_MASS_INERTIA)}")
@@ -142,26 +124,12 @@ class EnvWorld:
         self._pools = [[plant.RegisterCollisionGeometry(
             plant.world_body(), RigidTransform(), self._parked(k, j), f"terrain_{k}_{j}", props)
             for j in range(n)] for k, n in enumerate(pool_sizes)]
-        # Perception twins of the pools (reshaped together) exist only when cameras render.
-        self._visual_pools = [[] for _ in range(K)]
-        if depth is not None:
-            floor = GeometryInstance(floor_pose, floor_box, "floor_visual")
-            floor.set_perception_properties(_perception())
-            plant.RegisterVisualGeometry(plant.world_body(), floor)
-            for k, n in enumerate(pool_sizes):
-                for j in range(n):
-                    g = GeometryInstance(RigidTransform(), self._parked(k, j),
-                                         f"terrain_visual_{k}_{j}")
-                    g.set_perception_properties(_perception())
-                    self._visual_pools[k].append(plant.RegisterVisualGeometry(
-                        plant.world_body(), g))
         plant.Finalize()
-        self.depth_sensors = []
-        if depth is not None:
-            # Only the C++ RgbdSensors join the diagram; the env renders them on demand.
-            self.depth_sensors = [_add_sensor_only(builder, sg, plant, h, depth,
-                                                   name=f"depth_camera_{k}")
-                                  for k, h in enumerate(self.handles)]
+        # The cameras, if any, render in a diagram of their own (env_cameras.py).
+        self.cameras = None if depth is None else EnvCameras(
+            config, depth, self.offsets, (floor_pose, floor_box), plant.GetPositionNames(),
+            PARK_Z)
+        self._writes = 0  # state writes (set_state, load_physics_state): the cameras' stamp
         # One action input (K * 12, robot-major) split to a PdController per robot.
         demux = builder.AddNamedSystem("actions", Demultiplexer([12] * K))
         for k, h in enumerate(self.handles):
@@ -228,7 +196,6 @@ class EnvWorld:
         inspector = sg.model_inspector()
         self._foot_props = [[inspector.GetProximityProperties(g) for g in gs]
                             for gs in self._foot_geoms]
-        self._depth_contexts = [d.GetMyContextFromRoot(self.context) for d in self.depth_sensors]
         self._time_step = plant.time_step()
         self._physics_steps = 0  # physics steps asked for
         self._steps_taken = 0  # physics steps taken
@@ -245,15 +212,13 @@ class EnvWorld:
 
     def render_depth(self, k: int) -> np.ndarray:
         """Raw depth (H, W) [m] of robot k's D435i at the current state (renders now)."""
-        return np.array(self.depth_sensors[k].depth_image_32F_output_port().Eval(
-            self._depth_contexts[k]).data[:, :, 0])
+        return self.cameras.render(k, self.plant.GetPositions(self.plant_context),
+                                   (self._steps_taken, self._writes))
 
     def set_camera_pitch(self, k: int, pitch: float) -> None:
         """Robot k's D435i pitched down by `pitch` [rad] on its mount (robot.camera_pose_in_base;
-        the model's own is robot.CAMERA_PITCH), in this world's Context."""
-        sensor = self.depth_sensors[k]
-        sensor.SetX_PB(sensor.GetMyMutableContextFromRoot(self.context),
-                       camera_pose_in_base(pitch))
+        the model's own is robot.CAMERA_PITCH)."""
+        self.cameras.set_camera_pitch(k, pitch)
 
     def _parked(self, k: int, j: int) -> Convex:
         return box_hull(np.array([0.1 * (j % 32), 0.1 * (j // 32), PARK_Z]) + self.offsets[k],
@@ -296,6 +261,7 @@ class EnvWorld:
         for j in stale[len(new):]:
             self._reshape(k, j, self._parked(k, j))
             held[j] = None
+        self._show(k, tile, keys)
 
     def pool_layout(self, k: int, tile: Tile) -> np.ndarray:
         """(pool size,) which of `tile`'s boxes each of robot k's pool slots holds (-1: parked),
@@ -321,6 +287,7 @@ class EnvWorld:
                 self._reshape(k, j, box_hull(tile.box_centers[i] + self.offsets[k],
                                              tile.box_sizes[i], tile.box_rotations[i]))
                 self._slot_keys[k][j] = keys[i]
+        self._show(k, tile, keys)
 
     def physics_state(self) -> dict:
         """The plant's [q; v] (every robot, plant order) and the step counters: with the tiles
@@ -330,15 +297,17 @@ class EnvWorld:
 
     def load_physics_state(self, state: dict) -> None:
         self.plant.SetPositionsAndVelocities(self.plant_context, state["qv"])
+        self._writes += 1
         self._steps_taken = int(state["steps_taken"])
         self._physics_steps = int(state["physics_steps"])
         self.context.SetTime(self._steps_taken * self._time_step)
 
     def _reshape(self, k: int, j: int, shape: Convex) -> None:
         self.scene_graph.ChangeShape(self.sg_context, self._source, self._pools[k][j], shape)
-        if self._visual_pools[k]:
-            self.scene_graph.ChangeShape(self.sg_context, self._source,
-                                         self._visual_pools[k][j], shape)
+
+    def _show(self, k: int, tile: Tile, keys: list[bytes]) -> None:
+        if self.cameras is not None:
+            self.cameras.show(k, tile, keys)
 
     def set_dynamics(self, k: int, *, added_mass: float, motor_strength: np.ndarray,
                      friction: float) -> None:
@@ -367,6 +336,7 @@ class EnvWorld:
         model = self.handles[k].model
         self.plant.SetPositions(self.plant_context, model, qi)
         self.plant.SetVelocities(self.plant_context, model, vi)
+        self._writes += 1
 
     # --- stepping --------------------------------------------------------------------------
     def step(self, actions: np.ndarray, duration: float) -> bool:
@@ -393,8 +363,8 @@ class EnvWorld:
 
     def _advance(self, steps: int) -> bool:
         """Takes physics steps until `steps` are taken. The plant's discrete update is the
-        diagram's one periodic update (checked at build; the plant, SceneGraph, the PD
-        primitives and the C++ RgbdSensors declare no other events, and a test steps a world
+        diagram's one periodic update (checked at build; the plant, SceneGraph and the PD
+        primitives declare no other events, and a test steps a world
         bitwise as a Simulator does), so a step is that update (forced, into a buffer kept for it)
         written to the context, and the clock moved on: what Simulator.AdvanceTo does for it,
         without its event bookkeeping. Bitwise the same states; against AdvanceTo, 1.5-4.8%

@@ -77,3 +77,20 @@ def test_camera_pitch_is_drawn_per_episode_and_moves_the_view():
     still = _env("flat", 0.0)
     still.reset()
     assert still.camera_pitch[0] == CAMERA_PITCH
+
+
+def test_depth_cameras_leave_the_physics_bitwise_as_without_them():
+    """The cameras live in a diagram of their own (env_cameras.EnvCameras): an env that renders
+    steps the same states, bit for bit, as one that does not."""
+    def states(depth):
+        cfg = load_config(EnvConfig, overrides=(
+            f"{{num_envs: 2, depth_enabled: {depth}, {STILL}, "
+            "curriculum: {kinds: [stairs, rock_jumbles], eval_difficulty: 0.6}}"))
+        env, rng = LeepsEnv(cfg), np.random.default_rng(3)
+        env.reset()
+        out = []
+        for _ in range(12):
+            env.step(rng.uniform(-0.4, 0.4, (2, 12)))
+            out.append(env.q_full.copy())
+        return np.array(out)
+    np.testing.assert_array_equal(states("true"), states("false"))

@@ -1,6 +1,6 @@
 """EnvWorld's terrain pools: a new tile reshapes only the slots that change, and the world's
-proximity (and perception) geometry is exactly the tile's boxes afterwards, read back from
-Drake's inspector."""
+proximity geometry (and the cameras' mesh) is exactly the tile's boxes afterwards, read back
+from Drake's inspector."""
 import dataclasses
 
 import numpy as np
@@ -21,10 +21,10 @@ def corner_key(corners: np.ndarray) -> tuple:
     return tuple(np.round(np.sort(corners.ravel()), 9))
 
 
-def world_boxes(world: EnvWorld, k: int, visual: bool = False) -> list[tuple]:
-    """Robot k's unparked pool hulls (or their perception twins), sorted, in its tile frame."""
+def world_boxes(world: EnvWorld, k: int) -> list[tuple]:
+    """Robot k's unparked pool hulls, sorted, in its tile frame."""
     inspector = world.scene_graph.get_query_output_port().Eval(world.sg_context).inspector()
-    pool = world._visual_pools[k] if visual else world._pools[k]
+    pool = world._pools[k]
     hulls = [hull_corners(inspector.GetShape(gid), world.offsets[k]) for gid in pool]
     return sorted(corner_key(c) for c in hulls if c[:, 2].max() > PARK_Z + 1.0)
 
@@ -83,12 +83,57 @@ def test_a_box_listed_twice_gets_two_slots_and_both_leave_with_it():
         assert world_boxes(world, 0) == tile_boxes(tile)
 
 
-def test_perception_twins_follow_their_collision_boxes():
-    world = EnvWorld(SceneConfig(), [32], depth=DepthCameraConfig())
-    for kind in ("stairs", "gap"):
+def mesh_corners(world: EnvWorld, k: int) -> np.ndarray:
+    """(boxes, 24) each box's corners of robot k's perception mesh, sorted, in its tile frame."""
+    cams = world.cameras
+    inspector = cams.scene_graph.get_query_output_port().Eval(cams.sg_context).inspector()
+    text = inspector.GetShape(cams.mesh_id(k)).source().in_memory().mesh_file.contents()
+    v = np.array([line.split()[1:] for line in text.decode().splitlines()
+                  if line.startswith("v ")], dtype=float)
+    return np.sort((v.reshape(-1, 8, 3) - world.offsets[k]).reshape(-1, 24), axis=1)
+
+
+def tile_corners(tile) -> np.ndarray:
+    return np.sort(np.array([hull_corners(box_hull(c, s, r), 0.0).ravel() for c, s, r in
+                             zip(tile.box_centers, tile.box_sizes, tile.box_rotations)]), axis=1)
+
+
+def same_boxes(a: np.ndarray, b: np.ndarray, tol: float = 2e-6) -> bool:
+    """Whether two (n, 24) sets of box corners are the same boxes within tol [m] (the OBJ's
+    rounding), in any order."""
+    if a.shape != b.shape:
+        return False
+    a, b = a[np.lexsort(a.T[::-1])], b[np.lexsort(b.T[::-1])]
+    return bool(np.abs(a - b).max() < tol)
+
+
+def test_the_cameras_see_exactly_the_tile_as_one_mesh_after_set_tile_and_restore_pool():
+    world = EnvWorld(SceneConfig(), [32, 48], depth=DepthCameraConfig())
+    assert world.cameras.num_robots == 2
+    for kind in ("stairs", "gap", "stepping_stones"):
         tile = make_tile(kind, 0.5, np.random.default_rng(1))
         world.set_tile(0, tile)
-        assert world_boxes(world, 0, visual=True) == world_boxes(world, 0) == tile_boxes(tile)
+        assert world_boxes(world, 0) == tile_boxes(tile)
+        assert same_boxes(mesh_corners(world, 0), tile_corners(tile))
+        assert not same_boxes(mesh_corners(world, 1), tile_corners(tile))  # robot 1 unchanged
+    # Another world rebuilt from the pool layout shows the same tile.
+    other = EnvWorld(SceneConfig(), [32, 48], depth=DepthCameraConfig())
+    other.restore_pool(0, tile, world.pool_layout(0, tile))
+    assert same_boxes(mesh_corners(other, 0), tile_corners(tile))
+
+
+def test_a_tile_the_cameras_already_see_is_not_meshed_again(monkeypatch):
+    import leeps_drake.env_cameras as env_cameras
+    meshed = []
+    mesh = env_cameras.boxes_mesh
+    monkeypatch.setattr(env_cameras, "boxes_mesh", lambda *a: meshed.append(1) or mesh(*a))
+    world = EnvWorld(SceneConfig(), [32], depth=DepthCameraConfig())
+    meshed.clear()
+    world.set_tile(0, make_tile("flat", 0.0, np.random.default_rng(1)))
+    world.set_tile(0, make_tile("flat", 0.0, np.random.default_rng(2)))  # flat: the same boxes
+    assert len(meshed) == 1
+    world.set_tile(0, make_tile("stairs", 0.5, np.random.default_rng(1)))
+    assert len(meshed) == 2
 
 
 def test_terrain_boxes_carry_no_hydroelastic_defaults_for_changeshape_to_copy():
@@ -140,3 +185,22 @@ def test_added_trunk_mass_scales_the_inertia_or_keeps_it_as_a_point_payload(mode
     assert other.get_mass() == pytest.approx(m0)
     with pytest.raises(ValueError, match="unknown added_mass_inertia 'heavy'"):
         EnvWorld(SceneConfig(), [8], added_mass_inertia="heavy")
+
+
+def test_a_frame_follows_the_state_written_or_stepped_since_the_last_one():
+    """EnvCameras copies the physics world's positions in only when the world's state changed
+    (a write or a physics step); every such change shows in the next frame."""
+    from leeps_drake.env_instance import standing_q
+    world = EnvWorld(SceneConfig(), [32], depth=DepthCameraConfig())
+    tile = make_tile("flat", 0.0, np.random.default_rng(1))
+    world.set_tile(0, tile)
+    x, y, z, _ = tile.start_xyz_yaw
+    world.set_state(0, standing_q([x, y, z + 0.30]), np.zeros(18))
+    low = world.render_depth(0)
+    np.testing.assert_array_equal(world.render_depth(0), low)  # nothing changed
+    world.set_state(0, standing_q([x, y, z + 0.60]), np.zeros(18))
+    high = world.render_depth(0)
+    bottom = np.s_[-1, low.shape[1] // 2]  # the image's lowest ray meets the ground near
+    assert high[bottom] > low[bottom] + 0.2  # 30 cm higher: the ground is farther away
+    world.step(np.zeros((1, 12)), 0.02)  # falls for one physics step
+    assert not np.array_equal(world.render_depth(0), high)

@@ -10,8 +10,17 @@ we resize bilinear (half-pixel centres, torch's align_corners=False): with the d
 only the width changes (98 -> 87), and bilinear never overshoots the clip range.
 Frames refresh at 10 Hz and the policy sees the one before the latest (EP reads
 depth_buffer[:, -2]): latency_frames = 1.
+
+Headless, RenderEngineVtk draws through Mesa's llvmpipe, which by default hands each frame to one
+rasterizer thread per core and waits for them: for frames this small the hand-off costs more than
+it saves, and a training worker already keeps its core busy. `add_vtk_renderer` therefore sets
+LP_NUM_THREADS=0 (rasterize in the calling thread) unless the environment already sets it; it
+must be in place before the process's first GL context. One frame over the combined course
+0.56 ms against 0.84 ms with the default 2 threads, over flat ground 0.81-0.89 against 0.99 ms
+(interleaved A/B, 2 cores, 2026-12-25).
 """
 
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -148,6 +157,14 @@ class DepthPreprocessor(LeafSystem):
         output.SetFromVector(context.get_discrete_state(self._buffer).value()[:self._frame])
 
 
+def add_vtk_renderer(scene_graph, name: str) -> None:
+    """Adds a RenderEngineVtk named `name` to scene_graph unless it has one; llvmpipe then
+    rasterizes in the rendering thread (LP_NUM_THREADS=0, unless already set: module doc)."""
+    os.environ.setdefault("LP_NUM_THREADS", "0")
+    if not scene_graph.HasRenderer(name):
+        scene_graph.AddRenderer(name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+
+
 def add_depth_camera(builder, scene_graph, *, config: DepthCameraConfig | None = None,
                      plant=None, camera_frame=None, parent_id=None,
                      X_PC: RigidTransform | None = None,
@@ -165,9 +182,7 @@ def add_depth_camera(builder, scene_graph, *, config: DepthCameraConfig | None =
         X_PC = camera_frame.GetFixedPoseInBodyFrame()
     if parent_id is None:
         raise ValueError("add_depth_camera: give plant + camera_frame, or parent_id (+ X_PC)")
-    if not scene_graph.HasRenderer(config.renderer_name):
-        scene_graph.AddRenderer(config.renderer_name,
-                                MakeRenderEngineVtk(RenderEngineVtkParams()))
+    add_vtk_renderer(scene_graph, config.renderer_name)
     sensor = builder.AddNamedSystem(name, RgbdSensor(parent_id, X_PC or RigidTransform(),
                                                      depth_render_camera(config)))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
