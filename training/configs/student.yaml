@@ -3,14 +3,14 @@
 #       --config training/configs/student.yaml --run-dir runs/student1
 # The env is the teacher's (its checkpoint's env config) with depth frames on; what this file
 # names merges over it. With one robot per world (below) an env-step with depth frames costs
-# ~2x one without (benchmarks/results/env_speed.txt, --depth: 0.25x against 0.54x the bare
-# plant per core) and ~36 MB per env.
+# ~1.4x one without (benchmarks/results/env_speed.txt, --depth, 6599ffe: 0.38x against 0.54x
+# the bare plant per core) and ~24 MB per env.
 env:
   num_envs: 20  # 10 per worker: one per curriculum kind of the teacher config
-  # One robot per Drake world: a camera renders its whole world, so with 8 robots a frame took
-  # 8.3 ms (stairs) against 2.6 with 1, and 16 envs stepped 0.13x (the teacher's 10 per world)
-  # against 0.25x the bare plant (benchmarks/results/env_speed.txt, --depth); the physics is
-  # no slower.
+  # One robot per Drake world: a camera draws every robot of its world's camera diagram
+  # (env_cameras.EnvCameras), so 16 envs step at 0.28x the bare plant with the teacher's 10 per
+  # world against 0.33x with 1 (0.13x against 0.25x before the cameras had a diagram of their
+  # own; benchmarks/results/env_speed.txt, --depth); the physics is no slower.
   robots_per_world: 1
 dagger:
   num_steps_per_window: 120  # EP: 5 x 24 steps per BPTT window and Adam step
