@@ -8,6 +8,11 @@ stride 1, GRU 512) are reachable from the config; the defaults are smaller for C
 
 The depth group is a flat float32 array (N, image_height * image_width), row-major, as the env
 delivers it; the backbone reshapes it.
+
+The convolutions hold their weights channels-last and see the images so (NHWC): on CPU oneDNN
+runs them and the max-pool faster that way; a BPTT update of 120 x 20 frames took 1.29 s against
+1.86 (1 thread), a step of 20 envs 2-3 against 5 ms (benchmarks/dagger_update.py,
+benchmarks/results/dagger_update.txt). The outputs are the same to float rounding.
 """
 
 from collections.abc import Mapping
@@ -69,7 +74,8 @@ class DepthBackbone(nn.Module):
             layers.append(make_activation(cfg.activation))
             in_ch = out_ch
         layers.append(nn.Flatten())
-        conv = nn.Sequential(*layers)
+        # Channels-last (NHWC) weights and images: faster on CPU (module docstring).
+        conv = nn.Sequential(*layers).to(memory_format=torch.channels_last)
         with torch.no_grad():
             flat = conv(torch.zeros(1, 1, cfg.image_height, cfg.image_width)).shape[1]
         self.cnn = nn.Sequential(conv, mlp(flat, cfg.image_hidden, cfg.image_latent,
@@ -85,6 +91,7 @@ class DepthBackbone(nn.Module):
     def _fused(self, depth: torch.Tensor, proprio: torch.Tensor) -> torch.Tensor:
         """Non-recurrent part on a batch (B, pixels), (B, proprio) -> (B, fuse_latent)."""
         images = depth.reshape(-1, 1, self.cfg.image_height, self.cfg.image_width)
+        images = images.contiguous(memory_format=torch.channels_last)
         return self.fuse(torch.cat([self.cnn(images), proprio], dim=-1))
 
     def forward(self, obs: Mapping[str, torch.Tensor], hidden: torch.Tensor
@@ -103,10 +110,10 @@ class DepthBackbone(nn.Module):
         depth, proprio = obs_seq[self.cfg.depth_group], obs_seq[self.cfg.proprio_group]
         steps, n = depth.shape[:2]
         x = self._fused(depth.reshape(steps * n, -1), proprio.reshape(steps * n, -1))
-        x = x.reshape(steps, n, -1)
         outputs = []
-        for t in range(steps):
-            out, hidden = self.gru(x[t:t + 1], hidden)
+        # unbind, not x[t:t + 1]: a slice's backward fills a zero gradient of all of x per step
+        for t, x_t in enumerate(x.reshape(steps, n, -1).unbind(0)):
+            out, hidden = self.gru(x_t.unsqueeze(0), hidden)
             outputs.append(out[0])
             hidden = mask_hidden(hidden, dones[t])
         return self.head(torch.stack(outputs)), hidden
