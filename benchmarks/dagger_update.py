@@ -1,12 +1,13 @@
 """Seconds per DAgger update of a student checkpoint, and its depth backbone's per-step inference.
 
     python benchmarks/dagger_update.py [--policy runs/student1/last.pt] [--envs 20]
-        [--steps 120] [--repeats 5] [--threads 1]
+        [--steps 120] [--repeats 5] [--threads 1] [--frame-every 5]
 
 The update exactly as `training/dagger_runner.py` calls it (`DaggerTrainer.update`: BPTT through
 the GRU over one window, Adam, gradient clipping) on a synthetic window of the run's size (`--envs`
-x `--steps` of unit-normal observations, ~0.4% episode ends; timing does not depend on the
-values), and the recurrent depth backbone on one step of `--envs` envs in inference mode, as the
+x `--steps` of unit-normal observations, ~0.4% episode ends, each env's depth frame held for
+`--frame-every` steps as the env holds it between renders; timing does not depend on the values
+otherwise), and the recurrent depth backbone on one step of `--envs` envs in inference mode, as the
 runner's collection calls it every env-step. Prints the median and the minimum over the repeats
 and the last update's loss (the same on two code versions if their numerics agree). For an A/B
 run it from a worktree of the other revision: `PYTHONPATH=<worktree> python
@@ -35,10 +36,12 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=120)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1, help="torch threads (the runner's 1)")
+    ap.add_argument("--frame-every", type=int, default=5,
+                    help="steps each depth frame is held (5: 10 Hz frames at 50 Hz steps)")
     args = ap.parse_args(argv)
-    for name in ("envs", "steps", "repeats", "threads"):
+    for name in ("envs", "steps", "repeats", "threads", "frame_every"):
         if getattr(args, name) < 1:
-            raise SystemExit(f"dagger_update.py: error: --{name} must be >= 1")
+            raise SystemExit(f"dagger_update.py: error: --{name.replace('_', '-')} must be >= 1")
     if not args.policy.is_file():
         raise SystemExit(f"dagger_update.py: error: policy file {args.policy} does not exist")
     torch.set_num_threads(args.threads)
@@ -48,6 +51,11 @@ def main(argv=None):
     T, N, sizes = args.steps, args.envs, payload["obs_sizes"]
     g = torch.Generator().manual_seed(0)
     obs = {k: torch.randn(T, N, sizes[k], generator=g) for k in student.input_groups}
+    # Each env holds its depth frame for `frame_every` steps (the camera's 10 Hz), from its own
+    # phase, as the env delivers them.
+    every, depth = args.frame_every, student.depth_backbone.cfg.depth_group
+    held = (torch.arange(T).unsqueeze(1) + torch.randint(0, every, (N,), generator=g)) // every
+    obs[depth] = obs[depth][held * every % T, torch.arange(N)] if every > 1 else obs[depth]
     window = DaggerWindow(obs, torch.randn(T, N, payload["num_actions"], generator=g).clamp(-1, 1),
                           torch.rand(T, N, generator=g) < 0.004,
                           student.depth_backbone.initial_hidden(N))

@@ -10,9 +10,11 @@ The depth group is a flat float32 array (N, image_height * image_width), row-maj
 delivers it; the backbone reshapes it.
 
 The convolutions hold their weights channels-last and see the images so (NHWC): on CPU oneDNN
-runs them and the max-pool faster that way; a BPTT update of 120 x 20 frames took 1.29 s against
-1.86 (1 thread), a step of 20 envs 2-3 against 5 ms (benchmarks/dagger_update.py,
-benchmarks/results/dagger_update.txt). The outputs are the same to float rounding.
+runs them and the max-pool faster that way (outputs the same to float rounding). In a BPTT
+window the CNN sees each distinct frame once (`forward_sequence`). A DAgger update of 120 x 20
+steps: 1.43-1.68 s with neither, 1.26-1.33 channels-last, 0.30-0.35 with both (1 thread); a
+step of 20 envs 3.6-4.2 against 2.3-2.6 ms (benchmarks/dagger_update.py,
+benchmarks/results/dagger_update.txt).
 """
 
 from collections.abc import Mapping
@@ -88,11 +90,14 @@ class DepthBackbone(nn.Module):
     def initial_hidden(self, num_envs: int) -> torch.Tensor:
         return torch.zeros(1, num_envs, self.cfg.gru_hidden)
 
+    def _image_latents(self, depth: torch.Tensor) -> torch.Tensor:
+        """The CNN on a batch of frames (B, pixels) -> (B, image_latent)."""
+        images = depth.reshape(-1, 1, self.cfg.image_height, self.cfg.image_width)
+        return self.cnn(images.contiguous(memory_format=torch.channels_last))
+
     def _fused(self, depth: torch.Tensor, proprio: torch.Tensor) -> torch.Tensor:
         """Non-recurrent part on a batch (B, pixels), (B, proprio) -> (B, fuse_latent)."""
-        images = depth.reshape(-1, 1, self.cfg.image_height, self.cfg.image_width)
-        images = images.contiguous(memory_format=torch.channels_last)
-        return self.fuse(torch.cat([self.cnn(images), proprio], dim=-1))
+        return self.fuse(torch.cat([self._image_latents(depth), proprio], dim=-1))
 
     def forward(self, obs: Mapping[str, torch.Tensor], hidden: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -105,11 +110,22 @@ class DepthBackbone(nn.Module):
         """A window (T, N, ...) -> latents (T, N, out), final hidden, for BPTT.
 
         dones[t] (T, N) marks an episode that ended at step t: the state is zeroed before t + 1.
-        The CNN runs on all T * N frames at once; only the GRU steps through time.
+        The CNN runs at once on every distinct frame: an env holds its frame between renders
+        (10 Hz against 50 Hz steps), so a frame equal to its env's one step before reuses that
+        step's image latent (the same value, and its gradient the sum over the steps that hold
+        it); only the GRU steps through time.
         """
         depth, proprio = obs_seq[self.cfg.depth_group], obs_seq[self.cfg.proprio_group]
         steps, n = depth.shape[:2]
-        x = self._fused(depth.reshape(steps * n, -1), proprio.reshape(steps * n, -1))
+        fresh = torch.ones(steps, n, dtype=torch.bool)  # (T, N) a frame unlike the step before
+        fresh[1:] = (depth[1:] != depth[:-1]).any(-1)
+        step_of = torch.arange(steps).unsqueeze(1).expand(steps, n)
+        held = torch.where(fresh, step_of, -1).cummax(0).values  # the step whose frame t holds
+        fresh = fresh.reshape(-1)
+        rank = fresh.cumsum(0) - 1  # a fresh frame's row among the fresh ones
+        source = (held * n + torch.arange(n)).reshape(-1)
+        image = self._image_latents(depth.reshape(steps * n, -1)[fresh])[rank[source]]
+        x = self.fuse(torch.cat([image, proprio.reshape(steps * n, -1)], dim=-1))
         outputs = []
         # unbind, not x[t:t + 1]: a slice's backward fills a zero gradient of all of x per step
         for t, x_t in enumerate(x.reshape(steps, n, -1).unbind(0)):

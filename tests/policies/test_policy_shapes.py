@@ -145,6 +145,43 @@ def test_student_sequence_equals_stepping_with_resets(modules):
             h = h * (~dones[t]).float().view(1, -1, 1)
 
 
+def test_held_depth_frames_pass_the_cnn_once_with_the_same_outputs_and_gradients(modules):
+    """Frames held over steps (10 Hz frames at 50 Hz) run through the CNN once per distinct
+    frame; the window's actions and every gradient are as with each step's frame its own."""
+    _, _, _, student = modules
+    bb = student.depth_backbone
+    T = 12
+    seq = random_obs({g: SIZES[g] for g in student.input_groups}, T, N)
+    # Env i holds frame (t + i) // 4; env 0 gets a fresh frame at step 6 inside a hold.
+    held = (torch.arange(T).unsqueeze(1) + torch.arange(N)) // 4
+    seq["depth"] = seq["depth"][held.clamp(max=T - 1), torch.arange(N)]
+    seq["depth"][6, 0] = torch.rand(SIZES["depth"])
+    dones = torch.zeros(T, N, dtype=torch.bool)
+    dones[5, 0] = True
+    hidden0 = torch.randn(1, N, 128)
+    cnn_rows = []
+    hook = bb.cnn.register_forward_hook(lambda m, i, o: cnn_rows.append(len(o)))
+    try:
+        acts, _ = student.forward_sequence(seq, hidden0, dones)
+    finally:
+        hook.remove()
+    distinct = N + int((seq["depth"][1:] != seq["depth"][:-1]).any(-1).sum())
+    assert cnn_rows == [distinct] and distinct < T * N // 2
+    acts.square().sum().backward()
+    grads = [p.grad.clone() for p in bb.parameters()]
+    student.zero_grad()
+    h, step_acts = hidden0, []
+    for t in range(T):  # every step's frame through the CNN
+        a, h = student({g: x[t] for g, x in seq.items()}, h)
+        step_acts.append(a)
+        h = h * (~dones[t]).float().view(1, -1, 1)
+    torch.stack(step_acts).square().sum().backward()
+    torch.testing.assert_close(acts, torch.stack(step_acts), rtol=1e-5, atol=1e-5)
+    for g, p in zip(grads, bb.parameters()):
+        torch.testing.assert_close(g, p.grad, rtol=1e-4, atol=1e-6)
+    student.zero_grad()
+
+
 def test_student_actor_starts_as_teacher_copy(modules):
     ac, _, _, student = modules
     for p_t, p_s in zip(ac.actor.parameters(), student.actor.parameters()):
