@@ -8,7 +8,9 @@ the GRU over one window, Adam, gradient clipping) on a synthetic window of the r
 x `--steps` of unit-normal observations, ~0.4% episode ends, each env's depth frame held for
 `--frame-every` steps as the env holds it between renders; timing does not depend on the values
 otherwise), and the recurrent depth backbone on one step of `--envs` envs in inference mode, as the
-runner's collection calls it every env-step. Prints the median and the minimum over the repeats
+runner's collection calls it every env-step, without and with `HeldFrames` (the CNN only for the
+envs whose frame is new, as the collection runs it since 2026-12-25) over the window's steps.
+Prints the median and the minimum over the repeats
 and the last update's loss (the same on two code versions if their numerics agree). For an A/B
 run it from a worktree of the other revision: `PYTHONPATH=<worktree> python
 <worktree>/benchmarks/dagger_update.py`, in turns. Pause a training run first (kill -STOP).
@@ -26,6 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from leeps_drake.policies.depth_backbone import HeldFrames  # noqa: E402
 from training.dagger import DaggerConfig, DaggerTrainer, DaggerWindow, load_student  # noqa: E402
 
 
@@ -76,10 +79,20 @@ def main(argv=None):
         for _ in range(calls):
             student.depth_backbone(step_obs, hidden)
         per_call = (time.perf_counter() - t0) / calls
+        held_frames = HeldFrames(student.depth_backbone)
+        seq = obs[depth]
+        for t in range(20):
+            held_frames(seq[t % T])
+        t0 = time.perf_counter()
+        for t in range(calls):
+            step_obs[depth] = seq[t % T]
+            student.depth_backbone(step_obs, hidden, held_frames(seq[t % T]))
+        per_held = (time.perf_counter() - t0) / calls
     print(f"{args.policy}: {N} envs x {T} steps, {args.threads} thread(s); update median "
           f"{times[len(times) // 2]:.3f} s (min {times[0]:.3f}, {args.repeats} repeats), last "
           f"loss {stats['action_loss']:.6f}; depth backbone, one step of {N} envs: "
-          f"{1e3 * per_call:.2f} ms")
+          f"{1e3 * per_call:.2f} ms, through HeldFrames over the window's held frames "
+          f"{1e3 * per_held:.2f} ms")
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from leeps_drake.policies.depth_backbone import DepthBackboneConfig, mask_hidden
+from leeps_drake.policies.depth_backbone import DepthBackboneConfig, HeldFrames, mask_hidden
 from leeps_drake.policies.student import StudentPolicy
 from training.checkpoint import dataclass_from_dict, load_checkpoint, rng_state, save_checkpoint
 from training.interface import BatchedEnv
@@ -105,12 +105,15 @@ class DaggerTrainer:
         estimated = self.cfg.teacher_estimated_priv
         if estimated is None:
             estimated = teacher.config.ppo.use_estimated_priv
+        frames = HeldFrames(self.student.depth_backbone)  # a full batch at each window start
+        depth_group = self.student.depth_backbone.cfg.depth_group
         with torch.inference_mode():
             for t in range(steps):
                 normalized = teacher.normalize(obs)
                 labels[t] = teacher.act(normalized, estimated_priv=estimated,
                                         adapted_latent=self.cfg.teacher_adapted_latent)
-                actions, hidden = self.student(normalized, hidden)
+                actions, hidden = self.student(normalized, hidden,
+                                               frames(normalized[depth_group]))
                 for g in groups:
                     buffers[g][t] = normalized[g]
                 obs, rewards, dones, infos = env.step(actions.numpy())

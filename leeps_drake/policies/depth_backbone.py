@@ -11,10 +11,11 @@ delivers it; the backbone reshapes it.
 
 The convolutions hold their weights channels-last and see the images so (NHWC): on CPU oneDNN
 runs them and the max-pool faster that way (outputs the same to float rounding). In a BPTT
-window the CNN sees each distinct frame once (`forward_sequence`). A DAgger update of 120 x 20
-steps: 1.43-1.68 s with neither, 1.26-1.33 channels-last, 0.30-0.35 with both (1 thread); a
-step of 20 envs 3.6-4.2 against 2.3-2.6 ms (benchmarks/dagger_update.py,
-benchmarks/results/dagger_update.txt).
+window the CNN sees each distinct frame once (`forward_sequence`); step by step, `HeldFrames`
+reruns it only for the envs whose frame is new. A DAgger update of 120 x 20 steps took
+1.43-1.68 s with neither, 1.26-1.33 channels-last, 0.30-0.35 with both (1 thread); a step of
+20 envs 3.6-4.2 ms before, 1.7-2.6 channels-last, 0.85-0.99 through HeldFrames
+(benchmarks/dagger_update.py, benchmarks/results/dagger_update.txt).
 """
 
 from collections.abc import Mapping
@@ -90,18 +91,17 @@ class DepthBackbone(nn.Module):
     def initial_hidden(self, num_envs: int) -> torch.Tensor:
         return torch.zeros(1, num_envs, self.cfg.gru_hidden)
 
-    def _image_latents(self, depth: torch.Tensor) -> torch.Tensor:
+    def image_latents(self, depth: torch.Tensor) -> torch.Tensor:
         """The CNN on a batch of frames (B, pixels) -> (B, image_latent)."""
         images = depth.reshape(-1, 1, self.cfg.image_height, self.cfg.image_width)
         return self.cnn(images.contiguous(memory_format=torch.channels_last))
 
-    def _fused(self, depth: torch.Tensor, proprio: torch.Tensor) -> torch.Tensor:
-        """Non-recurrent part on a batch (B, pixels), (B, proprio) -> (B, fuse_latent)."""
-        return self.fuse(torch.cat([self._image_latents(depth), proprio], dim=-1))
-
-    def forward(self, obs: Mapping[str, torch.Tensor], hidden: torch.Tensor
-                ) -> tuple[torch.Tensor, torch.Tensor]:
-        x = self._fused(obs[self.cfg.depth_group], obs[self.cfg.proprio_group])
+    def forward(self, obs: Mapping[str, torch.Tensor], hidden: torch.Tensor,
+                image_latent: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """image_latent: the CNN's output on obs[depth] when the caller has it (HeldFrames)."""
+        if image_latent is None:
+            image_latent = self.image_latents(obs[self.cfg.depth_group])
+        x = self.fuse(torch.cat([image_latent, obs[self.cfg.proprio_group]], dim=-1))
         out, hidden = self.gru(x.unsqueeze(0), hidden)
         return self.head(out.squeeze(0)), hidden
 
@@ -124,7 +124,7 @@ class DepthBackbone(nn.Module):
         fresh = fresh.reshape(-1)
         rank = fresh.cumsum(0) - 1  # a fresh frame's row among the fresh ones
         source = (held * n + torch.arange(n)).reshape(-1)
-        image = self._image_latents(depth.reshape(steps * n, -1)[fresh])[rank[source]]
+        image = self.image_latents(depth.reshape(steps * n, -1)[fresh])[rank[source]]
         x = self.fuse(torch.cat([image, proprio.reshape(steps * n, -1)], dim=-1))
         outputs = []
         # unbind, not x[t:t + 1]: a slice's backward fills a zero gradient of all of x per step
@@ -133,3 +133,26 @@ class DepthBackbone(nn.Module):
             outputs.append(out[0])
             hidden = mask_hidden(hidden, dones[t])
         return self.head(torch.stack(outputs)), hidden
+
+
+class HeldFrames:
+    """The image latents of N envs' current depth frames, step by step, without gradients: the
+    CNN reruns only for the envs whose frame changed since the last call (an env holds its frame
+    for 5 steps between renders). A new instance starts from a full batch."""
+
+    def __init__(self, backbone: DepthBackbone):
+        self.backbone = backbone
+        self._frames: torch.Tensor | None = None
+        self._latents: torch.Tensor | None = None
+
+    @torch.no_grad()
+    def __call__(self, depth: torch.Tensor) -> torch.Tensor:
+        """depth (N, pixels) -> latents (N, image_latent); valid until the next call."""
+        if self._frames is None or self._frames.shape != depth.shape:
+            self._frames, self._latents = depth.clone(), self.backbone.image_latents(depth)
+            return self._latents
+        rows = (depth != self._frames).any(-1).nonzero()[:, 0]
+        if len(rows):
+            self._latents[rows] = self.backbone.image_latents(depth[rows])
+            self._frames[rows] = depth[rows]
+        return self._latents

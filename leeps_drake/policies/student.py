@@ -72,9 +72,12 @@ class StudentPolicy(nn.Module):
         return self.actor(compose_actor_input(obs, self.state_groups, self.priv_group, priv,
                                               latents))
 
-    def forward(self, obs: Obs, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """One control step: (actions (N, A), next hidden (1, N, gru_hidden))."""
-        perception, hidden = self.depth_backbone(obs, hidden)
+    def forward(self, obs: Obs, hidden: torch.Tensor, image_latent: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One control step: (actions (N, A), next hidden (1, N, gru_hidden)). image_latent:
+        the depth CNN's output on obs' frames when the caller has it (depth_backbone.HeldFrames).
+        """
+        perception, hidden = self.depth_backbone(obs, hidden, image_latent)
         return self._act_from_perception(obs, perception), hidden
 
     def forward_sequence(self, obs_seq: Obs, hidden: torch.Tensor, dones: torch.Tensor

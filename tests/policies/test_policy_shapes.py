@@ -182,6 +182,28 @@ def test_held_depth_frames_pass_the_cnn_once_with_the_same_outputs_and_gradients
     student.zero_grad()
 
 
+def test_held_frames_rerun_the_cnn_only_for_changed_frames_with_the_same_latents(modules):
+    from leeps_drake.policies.depth_backbone import HeldFrames
+    _, _, _, student = modules
+    bb = student.depth_backbone
+    frames, rows = HeldFrames(bb), []
+    hook = bb.cnn.register_forward_hook(lambda m, i, o: rows.append(len(o)))
+    depth = torch.rand(N, SIZES["depth"])
+    try:
+        with torch.inference_mode():
+            for t in range(6):
+                if t in (2, 4):
+                    depth = depth.clone()
+                    depth[t % N] = torch.rand(SIZES["depth"])  # one env's new frame
+                latents = frames(depth).clone()
+                rows_now = len(rows)
+                torch.testing.assert_close(latents, bb.image_latents(depth), rtol=0, atol=1e-6)
+                del rows[rows_now:]  # the reference call above is not HeldFrames'
+    finally:
+        hook.remove()
+    assert rows == [N, 1, 1]  # a full batch first, then only the env whose frame changed
+
+
 def test_student_actor_starts_as_teacher_copy(modules):
     ac, _, _, student = modules
     for p_t, p_s in zip(ac.actor.parameters(), student.actor.parameters()):
