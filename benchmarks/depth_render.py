@@ -20,11 +20,12 @@ import os
 import time
 
 import numpy as np
-from pydrake.geometry import Box, GeometryInstance, PerceptionProperties, Rgba
+from pydrake.geometry import Box
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from leeps_drake.config import SceneConfig
+from leeps_drake.env_cameras import register_perceived
 from leeps_drake.env_instance import box_hull, standing_q
 from leeps_drake.robot import add_a1
 from leeps_drake.scene import add_plant
@@ -32,14 +33,6 @@ from leeps_drake.systems.depth_camera import DepthCameraConfig, add_depth_camera
 from leeps_drake.terrain.drake_geometry import boxes_mesh
 from leeps_drake.terrain.generators import GENERATORS, make_tile
 from leeps_drake.terrain.heightmap import FLOOR_SIZE, FLOOR_Z
-
-
-def _perceived(plant, shape, name):
-    g = GeometryInstance(RigidTransform(), shape, name)
-    props = PerceptionProperties()
-    props.AddProperty("phong", "diffuse", Rgba(0.7, 0.6, 0.5, 1.0))
-    g.set_perception_properties(props)
-    return plant.RegisterVisualGeometry(plant.world_body(), g)
 
 
 class CameraWorld:
@@ -51,18 +44,14 @@ class CameraWorld:
         plant, sg = add_plant(builder, scene, sampled_outputs=False)
         handles = add_a1(plant, kp=scene.pd.kp, kd=scene.pd.kd)
         floor = RigidTransform([0.0, 0.0, FLOOR_Z - 0.5])
-        g = GeometryInstance(floor, Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor")
-        props = PerceptionProperties()
-        props.AddProperty("phong", "diffuse", Rgba(0.7, 0.6, 0.5, 1.0))
-        g.set_perception_properties(props)
-        plant.RegisterVisualGeometry(plant.world_body(), g)
+        register_perceived(plant, floor, Box(FLOOR_SIZE, FLOOR_SIZE, 1.0), "floor")
         if merged:
-            self.mesh_id = _perceived(plant, boxes_mesh(tile.box_centers, tile.box_sizes,
-                                                        tile.box_rotations), "terrain")
+            self.mesh_id = register_perceived(plant, RigidTransform(), boxes_mesh(
+                tile.box_centers, tile.box_sizes, tile.box_rotations), "terrain")
         else:
             for j, (c, s, R) in enumerate(zip(tile.box_centers, tile.box_sizes,
                                               tile.box_rotations)):
-                _perceived(plant, box_hull(c, s, R), f"terrain_{j}")
+                register_perceived(plant, RigidTransform(), box_hull(c, s, R), f"terrain_{j}")
         plant.Finalize()
         sensor, _ = add_depth_camera(builder, sg, plant=plant, camera_frame=handles.camera_frame)
         diagram = builder.Build()

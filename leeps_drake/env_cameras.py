@@ -29,7 +29,8 @@ from leeps_drake.terrain.drake_geometry import boxes_mesh
 from leeps_drake.terrain.tile import Tile
 
 
-def _perceived(plant, X_WG: RigidTransform, shape, name: str):
+def register_perceived(plant, X_WG: RigidTransform, shape, name: str):
+    """Registers `shape` at X_WG on the world body with a perception role (one colour)."""
     g = GeometryInstance(X_WG, shape, name)
     props = PerceptionProperties()
     props.AddProperty("phong", "diffuse", Rgba(0.7, 0.6, 0.5, 1.0))
@@ -53,9 +54,9 @@ class EnvCameras:
         plant, sg = add_plant(builder, config, sampled_outputs=False)  # never stepped
         handles = [add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name=f"a1_{k}")
                    for k in range(K)]
-        _perceived(plant, floor[0], floor[1], "floor")
+        register_perceived(plant, floor[0], floor[1], "floor")
         # Until its first tile, a robot's mesh is one small box far below the floor.
-        self._meshes = [_perceived(plant, RigidTransform(), boxes_mesh(
+        self._meshes = [register_perceived(plant, RigidTransform(), boxes_mesh(
             (np.array([0.0, 0.0, park_z]) + self.offsets[k])[None], np.full((1, 3), 0.01),
             np.eye(3)[None], f"terrain_{k}"), f"terrain_{k}") for k in range(K)]
         plant.Finalize()

@@ -6,7 +6,7 @@ height. The floor is a big box whose top is at FLOOR_Z (heightmap.FLOOR_SIZE say
 HalfSpace).
 
 `boxes_mesh` merges boxes into one in-memory OBJ Mesh, which a RenderEngineVtk camera draws as
-one actor: the training env's depth frames see a tile through it (env_instance.EnvWorld).
+one actor: the training env's depth frames see a tile through it (env_cameras.EnvCameras).
 """
 from __future__ import annotations
 
