@@ -4,13 +4,17 @@ A RenderEngineVtk in the physics world's SceneGraph moves its actors at every ph
 (SceneGraph's pose update serves the proximity and render engines together), though frames come
 at 10 Hz: a one-robot stairs world stepped in 176 us without a camera and 223 us with one
 (interleaved, 30 rounds of 100 steps). So the cameras live in a second diagram (`EnvCameras`):
-the same A1s in the same order (so the plant's q has the same layout; checked by name) without
-proximity roles, the floor, and for each robot one perception Mesh of its tile's boxes
+one A1 (the same model, its q laid out as each robot's model instance in the physics plant;
+checked by name), the floor, and for each robot one perception Mesh of its tile's boxes
 (terrain.drake_geometry.boxes_mesh: RenderEngineVtk's cost grows with its actors, and one mesh
 draws the frame of the separate boxes, to 1 um, at 1.2-2.5x less per frame;
-benchmarks/depth_render.py). The world hands over its q before a frame, once per state.
+benchmarks/depth_render.py). To render robot k's frame the A1 takes robot k's q (its tile sits
+at the robot's world offset) and the camera robot k's pitch: the K robots of a world share one
+engine, one GL context and one set of robot actors, and no robot draws the others (8 m apart,
+past the 3 m far plane, they were never in view). The engine lives in the diagram's context
+only: a context holds its own clone of the model's engines, and the model's would never draw.
 
-The robots' own visual geometry is in view as on the robot (a low camera sees the front feet).
+The robot's own visual geometry is in view as on the robot (a low camera sees the front feet).
 """
 from __future__ import annotations
 
@@ -23,8 +27,8 @@ from pydrake.systems.sensors import RgbdSensor
 from leeps_drake.config import SceneConfig
 from leeps_drake.robot import add_a1, camera_pose_in_base
 from leeps_drake.scene import add_plant
-from leeps_drake.systems.depth_camera import (DepthCameraConfig, add_vtk_renderer,
-                                              depth_render_camera)
+from leeps_drake.systems.depth_camera import (DepthCameraConfig, depth_render_camera,
+                                              vtk_engine)
 from leeps_drake.terrain.drake_geometry import boxes_mesh
 from leeps_drake.terrain.tile import Tile
 
@@ -43,57 +47,65 @@ class EnvCameras:
 
     offsets (K, 3): where each robot's tile sits in the world (EnvWorld.offsets); floor: the
     (pose, shape) of the world's floor box; position_names: the physics plant's
-    GetPositionNames(), which this plant's must equal. park_z: where an empty terrain mesh waits.
+    GetPositionNames(); robot_q (K, 19): the indices in the physics plant's q of each robot's
+    model instance positions, which must name this plant's positions. park_z: where an empty
+    terrain mesh waits.
     """
 
     def __init__(self, config: SceneConfig, depth: DepthCameraConfig, offsets: np.ndarray,
-                 floor: tuple, position_names: list[str], park_z: float):
+                 floor: tuple, position_names: list[str], robot_q: np.ndarray, park_z: float):
         self.num_robots = K = len(offsets)
         self.offsets = np.asarray(offsets, dtype=float)
+        self._robot_q = np.asarray(robot_q, dtype=int)
         builder = DiagramBuilder()
         plant, sg = add_plant(builder, config, sampled_outputs=False)  # never stepped
-        handles = [add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name=f"a1_{k}")
-                   for k in range(K)]
+        h = add_a1(plant, kp=config.pd.kp, kd=config.pd.kd, model_name="a1")
         register_perceived(plant, floor[0], floor[1], "floor")
         # Until its first tile, a robot's mesh is one small box far below the floor.
         self._meshes = [register_perceived(plant, RigidTransform(), boxes_mesh(
             (np.array([0.0, 0.0, park_z]) + self.offsets[k])[None], np.full((1, 3), 0.01),
             np.eye(3)[None], f"terrain_{k}"), f"terrain_{k}") for k in range(K)]
         plant.Finalize()
-        if plant.GetPositionNames() != list(position_names):
-            raise RuntimeError("EnvCameras: the camera plant's positions differ from the "
-                               "physics plant's")
+        names = plant.GetPositionNames()
+        for k in range(K):
+            theirs = [position_names[i].split("::", 1)[-1] for i in self._robot_q[k]]
+            if [n.split("::", 1)[-1] for n in names] != theirs:
+                raise RuntimeError(f"EnvCameras: the camera plant's positions differ from "
+                                   f"robot {k}'s in the physics plant")
         self._source = plant.get_source_id()
         inspector = sg.model_inspector()
         for g in inspector.GetAllGeometryIds(Role.kProximity):  # nothing here touches
             sg.RemoveRole(self._source, g, Role.kProximity)
-        add_vtk_renderer(sg, depth.renderer_name)
-        self.sensors = []
-        for k, h in enumerate(handles):
-            f = h.camera_frame
-            sensor = builder.AddNamedSystem(f"depth_camera_{k}", RgbdSensor(
-                plant.GetBodyFrameIdOrThrow(f.body().index()), f.GetFixedPoseInBodyFrame(),
-                depth_render_camera(depth)))
-            builder.Connect(sg.get_query_output_port(), sensor.query_object_input_port())
-            self.sensors.append(sensor)
+        f = h.camera_frame
+        self.sensor = builder.AddNamedSystem("depth_camera", RgbdSensor(
+            plant.GetBodyFrameIdOrThrow(f.body().index()), f.GetFixedPoseInBodyFrame(),
+            depth_render_camera(depth)))
+        builder.Connect(sg.get_query_output_port(), self.sensor.query_object_input_port())
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         self.plant, self.scene_graph = plant, sg
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = sg.GetMyMutableContextFromRoot(self.context)
-        self._sensor_contexts = [s.GetMyMutableContextFromRoot(self.context)
-                                 for s in self.sensors]
-        self._ports = [s.depth_image_32F_output_port() for s in self.sensors]
+        sg.AddRenderer(self.sg_context, depth.renderer_name, vtk_engine())
+        self._sensor_context = self.sensor.GetMyMutableContextFromRoot(self.context)
+        self._port = self.sensor.depth_image_32F_output_port()
+        X_PB = self.sensor.GetX_PB(self._sensor_context)
+        self._mounts = [X_PB] * K  # each robot's camera pose on its body
+        self._mounted = X_PB  # the one the sensor holds
         self._shown = [None] * K  # the box keys each robot's mesh holds
-        self._stamp = None  # the world state whose q the plant holds
+        self._stamp = None  # (robot, world state) whose q the plant holds
 
     def render(self, k: int, q: np.ndarray, stamp) -> np.ndarray:
         """Raw depth (H, W) [m] of robot k's camera with the world at q (the physics plant's
-        positions); q is copied in only when `stamp` (the world's state) changed."""
-        if stamp != self._stamp:
-            self.plant.SetPositions(self.plant_context, q)
-            self._stamp = stamp
-        return np.array(self._ports[k].Eval(self._sensor_contexts[k]).data[:, :, 0])
+        positions); robot k's q is copied in only when the robot or `stamp` (the world's
+        state) changed."""
+        if (k, stamp) != self._stamp:
+            self.plant.SetPositions(self.plant_context, q[self._robot_q[k]])
+            self._stamp = (k, stamp)
+        if self._mounts[k] is not self._mounted:
+            self.sensor.SetX_PB(self._sensor_context, self._mounts[k])
+            self._mounted = self._mounts[k]
+        return np.array(self._port.Eval(self._sensor_context).data[:, :, 0])
 
     def show(self, k: int, tile: Tile, keys: list[bytes]) -> None:
         """Robot k's camera sees `tile` (its box_keys `keys`): one Mesh, made only when the
@@ -113,4 +125,4 @@ class EnvCameras:
     def set_camera_pitch(self, k: int, pitch: float) -> None:
         """Robot k's D435i pitched down by `pitch` [rad] on its mount (robot.camera_pose_in_base;
         the model's own is robot.CAMERA_PITCH)."""
-        self.sensors[k].SetX_PB(self._sensor_contexts[k], camera_pose_in_base(pitch))
+        self._mounts[k] = camera_pose_in_base(pitch)

@@ -25,7 +25,7 @@ therefore `begin_step` (write the actions, take all but its last physics step), 
 that last step's contacts, and `finish_step`; `step` does both for callers that read nothing.
 
 Depth cameras, when asked for, live in a diagram of their own (env_cameras.EnvCameras: why
-there) that copies this world's positions in before a frame.
+there) that copies a robot's positions in before its frame.
 """
 from __future__ import annotations
 
@@ -126,9 +126,11 @@ class EnvWorld:
             for j in range(n)] for k, n in enumerate(pool_sizes)]
         plant.Finalize()
         # The cameras, if any, render in a diagram of their own (env_cameras.py).
+        nq = plant.num_positions()
         self.cameras = None if depth is None else EnvCameras(
             config, depth, self.offsets, (floor_pose, floor_box), plant.GetPositionNames(),
-            PARK_Z)
+            [plant.GetPositionsFromArray(h.model, np.arange(nq, dtype=float)).astype(int)
+             for h in self.handles], PARK_Z)
         self._writes = 0  # state writes (set_state, load_physics_state): the cameras' stamp
         # One action input (K * 12, robot-major) split to a PdController per robot.
         demux = builder.AddNamedSystem("actions", Demultiplexer([12] * K))

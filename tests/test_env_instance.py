@@ -204,3 +204,25 @@ def test_a_frame_follows_the_state_written_or_stepped_since_the_last_one():
     assert high[bottom] > low[bottom] + 0.2  # 30 cm higher: the ground is farther away
     world.step(np.zeros((1, 12)), 0.02)  # falls for one physics step
     assert not np.array_equal(world.render_depth(0), high)
+
+
+def test_each_robot_of_a_world_sees_its_own_tile_and_pitch_as_a_world_of_one_would():
+    """The K robots of a world share one camera robot (EnvCameras): robot k's frame is the one
+    a one-robot world renders in its state, camera pitch included, whichever robot rendered
+    before it."""
+    from leeps_drake.env_instance import standing_q
+    tiles = [make_tile("stairs", 0.6, np.random.default_rng(1)),
+             make_tile("barrier", 0.5, np.random.default_rng(2))]
+    many = EnvWorld(SceneConfig(), [96, 96], depth=DepthCameraConfig())
+    singles = [EnvWorld(SceneConfig(), [96], depth=DepthCameraConfig()) for _ in tiles]
+    for k, tile in enumerate(tiles):
+        x, y, z, yaw = tile.start_xyz_yaw
+        q = standing_q([x, y, z + 0.35], yaw + 0.2 * k)
+        for world, j in ((many, k), (singles[k], 0)):
+            world.set_tile(j, tile)
+            world.set_state(j, q, np.zeros(18))
+            world.set_camera_pitch(j, 0.4 + 0.2 * k)
+    alone = [w.render_depth(0) for w in singles]
+    for k in (0, 1, 0, 1, 1):
+        np.testing.assert_allclose(many.render_depth(k), alone[k], atol=1e-4)
+    assert not np.allclose(alone[0], alone[1], atol=0.05)  # two different views

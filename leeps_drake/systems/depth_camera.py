@@ -13,8 +13,8 @@ depth_buffer[:, -2]): latency_frames = 1.
 
 Headless, RenderEngineVtk draws through Mesa's llvmpipe, which by default hands each frame to one
 rasterizer thread per core and waits for them: for frames this small the hand-off costs more than
-it saves, and a training worker already keeps its core busy. `add_vtk_renderer` therefore sets
-LP_NUM_THREADS=0 (rasterize in the calling thread) unless the environment already sets it; it
+it saves, and a training worker already keeps its core busy. `vtk_engine` (and `add_vtk_renderer`,
+which uses it) therefore sets LP_NUM_THREADS=0 (rasterize in the calling thread) unless the environment already sets it; it
 must be in place before the process's first GL context. One frame over the combined course
 0.56 ms against 0.84 ms with the default 2 threads, over flat ground 0.81-0.89 against 0.99 ms
 (interleaved A/B, 2 cores, 2026-12-25).
@@ -157,12 +157,17 @@ class DepthPreprocessor(LeafSystem):
         output.SetFromVector(context.get_discrete_state(self._buffer).value()[:self._frame])
 
 
-def add_vtk_renderer(scene_graph, name: str) -> None:
-    """Adds a RenderEngineVtk named `name` to scene_graph unless it has one; llvmpipe then
-    rasterizes in the rendering thread (LP_NUM_THREADS=0, unless already set: module doc)."""
+def vtk_engine():
+    """A RenderEngineVtk whose llvmpipe rasterizes in the rendering thread (LP_NUM_THREADS=0,
+    unless already set: module doc)."""
     os.environ.setdefault("LP_NUM_THREADS", "0")
+    return MakeRenderEngineVtk(RenderEngineVtkParams())
+
+
+def add_vtk_renderer(scene_graph, name: str) -> None:
+    """Adds a RenderEngineVtk (`vtk_engine`) named `name` to scene_graph unless it has one."""
     if not scene_graph.HasRenderer(name):
-        scene_graph.AddRenderer(name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        scene_graph.AddRenderer(name, vtk_engine())
 
 
 def add_depth_camera(builder, scene_graph, *, config: DepthCameraConfig | None = None,
