@@ -133,6 +133,19 @@ def test_checkpoint_drives_simulate_headless(smoke_run):
     assert out["final_base"][2] > 0.0  # still on the course, not in the pit
 
 
+def test_simulate_with_a_policy_runs_from_outside_the_repository(smoke_run, tmp_path):
+    """`python -m leeps_drake.simulate --policy` loads checkpoints with training's loaders,
+    which the install provides (pyproject's packages), whatever the working directory."""
+    import os
+    import subprocess
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, "-m", "leeps_drake.simulate", "--policy",
+                           str(smoke_run / "last.pt"), "--terrain", "flat", "--duration", "0.1"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "final base" in done.stdout
+
+
 def test_a_policy_trained_on_near_targets_walks_to_one_in_a_scene(smoke_run):
     import dataclasses
 
