@@ -47,7 +47,9 @@ same seconds (2 x alone time / together time).
 RSS: a fresh process builds n envs over every terrain kind (the course too; pools are sized per
 kind, so these are the largest), levels drawn from all ten, steps them for 450 policy steps on
 random actions (episodes end and tiles change), and reports RSS after imports, the increase per
-env and the whole process per env.
+env and the whole process per env; and the same for n/2 envs in another fresh process, so that
+the increase from n/2 to n envs gives the margin per env apart from the process's fixed costs
+(with depth frames ~96 MB at the first frame: Mesa's llvmpipe, 54.5 MB of it libLLVM's pages).
 --quick runs tiny counts as a smoke check; its figures mean nothing.
 """
 from __future__ import annotations
@@ -467,10 +469,13 @@ def main():
     for n in args.envs:
         before, after, ended, pool = rss(ctx, dataclasses.replace(base, num_envs=n,
                                                                   curriculum=kinds), rss_steps)
+        half = rss(ctx, dataclasses.replace(base, num_envs=n // 2, curriculum=kinds),
+                   rss_steps)[1]
         print(f"RSS, {n} envs over every kind, levels 0-9 ({rss_steps} steps, "
               f"{ended} episodes ended, pools up to {pool} boxes): {before:.0f} MB after "
               f"imports, +{(after - before) / n:.1f} MB per env, the whole process "
-              f"{after / n:.1f} MB per env  (goal <= 20)")
+              f"{after / n:.1f} MB per env  (goal <= 20); from {n // 2} to {n} envs "
+              f"+{(after - half) / (n - n // 2):.1f} MB per env")
 
 
 if __name__ == "__main__":
