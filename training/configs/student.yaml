@@ -3,8 +3,8 @@
 #       --config training/configs/student.yaml --run-dir runs/student1
 # The env is the teacher's (its checkpoint's env config) with depth frames on; what this file
 # names merges over it. With the teacher's 10 robots per world an env-step with depth frames
-# costs ~1.3x one without (benchmarks/results/env_speed.txt, --depth: 0.41x against 0.54x the
-# bare plant per core) and ~16 MB per env: the robots of a world share one camera diagram,
+# costs ~1.45x one without (benchmarks/results/env_speed.txt, 2026-12-25 11:33: 0.42x against
+# 0.61x the bare plant per core) and ~16 MB per env: the robots of a world share one camera diagram,
 # engine and camera robot (env_cameras.EnvCameras), faster and smaller than one world per robot
 # (0.36x, ~21 MB per env).
 env:
