@@ -89,7 +89,8 @@ class EnvCameras:
         sg.AddRenderer(self.sg_context, depth.renderer_name, vtk_engine())
         self._sensor_context = self.sensor.GetMyMutableContextFromRoot(self.context)
         self._port = self.sensor.depth_image_32F_output_port()
-        X_PB = self.sensor.GetX_PB(self._sensor_context)
+        # A copy: GetX_PB returns the context's parameter itself, which SetX_PB overwrites.
+        X_PB = RigidTransform(self.sensor.GetX_PB(self._sensor_context))
         self._mounts = [X_PB] * K  # each robot's camera pose on its body
         self._mounted = X_PB  # the one the sensor holds
         self._shown = [None] * K  # the box keys each robot's mesh holds

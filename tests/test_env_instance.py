@@ -226,3 +226,15 @@ def test_each_robot_of_a_world_sees_its_own_tile_and_pitch_as_a_world_of_one_wou
     for k in (0, 1, 0, 1, 1):
         np.testing.assert_allclose(many.render_depth(k), alone[k], atol=1e-4)
     assert not np.allclose(alone[0], alone[1], atol=0.05)  # two different views
+    # A robot whose pitch was never set keeps the mount's, whatever another robot's camera did.
+    x, y, z, yaw = tiles[1].start_xyz_yaw
+    q = standing_q([x, y, z + 0.35], yaw)
+    fresh = EnvWorld(SceneConfig(), [96, 96], depth=DepthCameraConfig())
+    default = EnvWorld(SceneConfig(), [96], depth=DepthCameraConfig())
+    for world, ks in ((fresh, (0, 1)), (default, (0,))):
+        for j in ks:
+            world.set_tile(j, tiles[1])
+            world.set_state(j, q, np.zeros(18))
+    fresh.set_camera_pitch(0, 0.9)
+    fresh.render_depth(0)
+    np.testing.assert_allclose(fresh.render_depth(1), default.render_depth(0), atol=1e-4)

@@ -35,7 +35,7 @@ def read_progress(csv_path: str | Path) -> dict[str, np.ndarray]:
             raise ValueError("rows of another width")
     except ValueError:  # rows of another width than the header's: cell by cell
         with Path(csv_path).open(newline="") as f:
-            rows = list(csv.reader(f))[1:]
+            rows = [r for r in csv.reader(f) if r][1:]  # blank lines skipped, as DictReader
         n = len(columns)
         values = np.array([[float(c) if c != "" else np.nan for c in (r + [""] * n)[:n]]
                            for r in rows], dtype=float).reshape(len(rows), n)
@@ -43,10 +43,10 @@ def read_progress(csv_path: str | Path) -> dict[str, np.ndarray]:
 
 
 def _smooth(values, window: int = 25) -> np.ndarray:
-    """Trailing mean over the last `window` finite values (logged episode means are noisy); nan
-    before the first finite one."""
+    """Trailing mean over the last `window` finite values (logged episode means are noisy; nan
+    and inf are skipped); nan before the first finite one."""
     v = np.asarray(values, dtype=float)
-    finite = ~np.isnan(v)
+    finite = np.isfinite(v)
     sums = np.concatenate([[0.0], np.cumsum(v[finite])])
     m = np.arange(1, len(sums))  # finite values so far, at each finite value
     lo = np.maximum(m - window, 0)

@@ -22,3 +22,19 @@ def test_logger_widens_header_and_plots_png(tmp_path):
     out = plot_progress(tmp_path / "progress.csv")
     assert out.name == "learning_curves.png"
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_progress_columns_read_empty_cells_as_nan_and_the_trailing_mean_skips_them(tmp_path):
+    import math
+
+    from training.plots import _smooth, read_progress
+    (tmp_path / "a.csv").write_text("a,b,c\n,2,\n1,,3\n")
+    cols = read_progress(tmp_path / "a.csv")
+    assert list(cols) == ["a", "b", "c"]
+    assert math.isnan(cols["a"][0]) and cols["a"][1] == 1.0 and math.isnan(cols["c"][0])
+    (tmp_path / "short.csv").write_text("a,b,c\n1,2\n\n3,4,5\n")  # a short row, a blank line
+    cols = read_progress(tmp_path / "short.csv")
+    assert len(cols["a"]) == 2 and math.isnan(cols["c"][0]) and cols["c"][1] == 5.0
+    smooth = _smooth([math.nan, 1.0, math.inf, 2.0] + [3.0] * 30, window=25)
+    assert math.isnan(smooth[0]) and smooth[1] == 1.0 and smooth[2] == 1.0
+    assert smooth[3] == 1.5 and smooth[-1] == 3.0
