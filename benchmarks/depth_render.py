@@ -1,7 +1,10 @@
 """What a depth frame costs: one A1's D435i (RgbdSensor, RenderEngineVtk) over a tile seen as one
 merged Mesh (terrain.drake_geometry.boxes_mesh, as env_cameras.EnvCameras shows it) against one
 Convex per box (EnvWorld's perception twins of its pool slots until 2026-12-25), interleaved in
-rounds; and what replacing the mesh costs when a new tile comes.
+rounds; what replacing the mesh costs when a new tile comes; and the training env's own
+cameras (env_instance.EnvWorld's EnvCameras: one camera A1 that takes each robot's q before its
+frame) for worlds of 1 and 10 robots, frames cycling over the robots as the env renders its due
+envs, interleaved in rounds.
 
     python benchmarks/depth_render.py [--kinds flat,rough,stairs,rock_jumbles,course]
                                       [--rounds 20] [--frames 20]
@@ -82,6 +85,29 @@ class CameraWorld:
                             boxes_mesh(tile.box_centers, tile.box_sizes, tile.box_rotations))
 
 
+def env_world_frames(kind: str, difficulty: float, robots: int):
+    """An EnvWorld of `robots` robots with depth, each standing on its own tile of `kind`, and a
+    function that renders `n` frames cycling over the robots, each after a state write."""
+    from leeps_drake.env_instance import EnvWorld
+    world = EnvWorld(SceneConfig(), [200] * robots, depth=DepthCameraConfig())
+    for k in range(robots):
+        tile = make_tile(kind, difficulty, np.random.default_rng(k))
+        world.set_tile(k, tile)
+        x, y, z, yaw = tile.start_xyz_yaw
+        world.set_state(k, standing_q([x, y, z + 0.35], yaw), np.zeros(18))
+    frame = [0]
+
+    def frames(n: int) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            world.load_physics_state(world.physics_state())  # a new state: poses rewritten
+            world.render_depth(frame[0] % robots)
+            frame[0] += 1
+        return (time.perf_counter() - t0) / n
+    frames(robots)
+    return frames
+
+
 def quartiles(x) -> str:
     q = np.percentile(x, [25, 50, 75])
     return f"{q[1]:.3f} (IQR {q[0]:.3f}-{q[2]:.3f})"
@@ -125,6 +151,14 @@ def main():
               f"{quartiles(t_b)}; per box / mesh {quartiles(ratio)}; largest depth difference "
               f"{diff:.2g} m, the same pixels hit: {same_hits}; a new tile's mesh and its first "
               f"frame {np.median(swaps):.2f} ms")
+    for kind in kinds:
+        worlds = {k: env_world_frames(kind, args.difficulty, k) for k in (1, 10)}
+        t = {k: [] for k in worlds}
+        for r in range(args.rounds):
+            for k in (list(worlds) if r % 2 == 0 else list(worlds)[::-1]):
+                t[k].append(1e3 * worlds[k](args.frames))
+        print(f"{kind}, EnvWorld cameras, frames cycling over the robots: 1 robot "
+              f"{quartiles(t[1])}, 10 robots sharing one camera A1 {quartiles(t[10])} ms a frame")
 
 
 if __name__ == "__main__":
