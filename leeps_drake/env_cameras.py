@@ -14,7 +14,10 @@ engine, one GL context and one set of robot actors, and no robot draws the other
 past the 3 m far plane, they were never in view). The engine lives in the diagram's context
 only: a context holds its own clone of the model's engines, and the model's would never draw.
 
-The robot's own visual geometry is in view as on the robot (a low camera sees the front feet).
+The robot's own visual geometry is in view as on the robot (a low camera sees the front feet):
+the front legs below the hips. The rest of the A1 (trunk, hips, rear legs) lies behind the
+camera, which sits at the trunk's front (robot.CAMERA_P_BC) looking ahead (pitch 0 +- 5 deg), so
+it keeps no perception role here: fewer actors to draw in every frame, the same pixels.
 """
 from __future__ import annotations
 
@@ -25,12 +28,16 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import RgbdSensor
 
 from leeps_drake.config import SceneConfig
-from leeps_drake.robot import add_a1, camera_pose_in_base
+from leeps_drake.robot import CALF_NAMES, FOOT_NAMES, THIGH_NAMES, add_a1, camera_pose_in_base
 from leeps_drake.scene import add_plant
 from leeps_drake.systems.depth_camera import (DepthCameraConfig, depth_render_camera,
                                               vtk_engine)
 from leeps_drake.terrain.drake_geometry import boxes_mesh
 from leeps_drake.terrain.tile import Tile
+
+
+# The bodies of the A1 that its own camera can see (module doc).
+IN_VIEW = tuple(n for n in THIGH_NAMES + CALF_NAMES + FOOT_NAMES if n.startswith("F"))
 
 
 def register_perceived(plant, X_WG: RigidTransform, shape, name: str):
@@ -76,6 +83,12 @@ class EnvCameras:
         inspector = sg.model_inspector()
         for g in inspector.GetAllGeometryIds(Role.kProximity):  # nothing here touches
             sg.RemoveRole(self._source, g, Role.kProximity)
+        robot_frames = {plant.GetBodyFrameIdOrThrow(b.index()): b.name()
+                        for b in (plant.get_body(i) for i in plant.GetBodyIndices(h.model))}
+        for g in inspector.GetAllGeometryIds(Role.kPerception):
+            body = robot_frames.get(inspector.GetFrameId(g))  # None: the floor, the tiles
+            if body is not None and body not in IN_VIEW:
+                sg.RemoveRole(self._source, g, Role.kPerception)
         f = h.camera_frame
         self.sensor = builder.AddNamedSystem("depth_camera", RgbdSensor(
             plant.GetBodyFrameIdOrThrow(f.body().index()), f.GetFixedPoseInBodyFrame(),

@@ -238,3 +238,39 @@ def test_each_robot_of_a_world_sees_its_own_tile_and_pitch_as_a_world_of_one_wou
     fresh.set_camera_pitch(0, 0.9)
     fresh.render_depth(0)
     np.testing.assert_allclose(fresh.render_depth(1), default.render_depth(0), atol=1e-4)
+
+
+def test_the_camera_robot_draws_only_what_its_camera_can_see(monkeypatch):
+    """EnvCameras keeps the perception role of the front legs below the hips only; with every
+    visual kept the frames are the same, in poses from anywhere in the joint limits."""
+    import leeps_drake.env_cameras as env_cameras
+    from leeps_drake.env_instance import standing_q
+    from leeps_drake.robot import Q_LOWER, Q_UPPER
+    few = EnvWorld(SceneConfig(), [96], depth=DepthCameraConfig())
+    monkeypatch.setattr(env_cameras, "IN_VIEW", tuple(
+        b.name() for b in (few.plant.get_body(i) for i in few.plant.GetBodyIndices(
+            few.handles[0].model))))
+    every = EnvWorld(SceneConfig(), [96], depth=DepthCameraConfig())
+
+    def robot_visuals(world):
+        from pydrake.geometry import Role
+        sg = world.cameras.scene_graph
+        inspector = sg.model_inspector()
+        return sum(1 for g in inspector.GetAllGeometryIds(Role.kPerception)
+                   if inspector.GetFrameId(g) != sg.world_frame_id())
+    assert (robot_visuals(few), robot_visuals(every)) == (6, 17)
+    tile = make_tile("stairs", 0.5, np.random.default_rng(3))
+    rng = np.random.default_rng(0)
+    x, y, z, _ = tile.start_xyz_yaw
+    for world in (few, every):
+        world.set_tile(0, tile)
+    for i in range(12):
+        q = standing_q([x, y, z + 0.4], rng.uniform(-1, 1), rng.uniform(Q_LOWER, Q_UPPER))
+        pitch = rng.uniform(-0.6, 0.6)  # the trunk nosed down or up
+        q[0:4] = [np.cos(0.5 * pitch) * q[0], -np.sin(0.5 * pitch) * q[3],
+                  np.sin(0.5 * pitch) * q[0], np.cos(0.5 * pitch) * q[3]]
+        camera = rng.uniform(-0.1, 0.1)  # past the +-5 deg of the training envs
+        for world in (few, every):
+            world.set_state(0, q, np.zeros(18))
+            world.set_camera_pitch(0, camera)
+        np.testing.assert_array_equal(few.render_depth(0), every.render_depth(0))
