@@ -26,7 +26,7 @@ env:
   target_distance: 0.0
   history_length: 10
   terrain_pool_size: 16
-  robots_per_world: 1
+  robots_per_world: 10
   scan:
     terrain_grids:
     - x_min: -0.3
@@ -163,7 +163,7 @@ dagger:
   teacher_adapted_latent: true
   train_adaptation: true
   train_estimator: false
-iterations: 3000
+iterations: 6000
 workers: 2
 malloc: auto
 seed: 1
