@@ -127,10 +127,12 @@ class EnvWorld:
         plant.Finalize()
         # The cameras, if any, render in a diagram of their own (env_cameras.py).
         nq = plant.num_positions()
+        # model_q[k]: the plant's q indices of robot k's model instance positions, in its order.
+        model_q = [plant.GetPositionsFromArray(h.model, np.arange(nq, dtype=float)).astype(int)
+                   for h in self.handles]
         self.cameras = None if depth is None else EnvCameras(
             config, depth, self.offsets, (floor_pose, floor_box), plant.GetPositionNames(),
-            [plant.GetPositionsFromArray(h.model, np.arange(nq, dtype=float)).astype(int)
-             for h in self.handles], PARK_Z)
+            model_q, PARK_Z)
         self._writes = 0  # state writes (set_state, load_physics_state): the cameras' stamp
         # One action input (K * 12, robot-major) split to a PdController per robot.
         demux = builder.AddNamedSystem("actions", Demultiplexer([12] * K))
@@ -164,7 +166,6 @@ class EnvWorld:
             self._trunk_inertia.append(M.Shift(M.get_com()).CalcRotationalInertia())
         # Robot layout <-> plant: gather[k] indexes the plant's [q; v] for robot k's [q; v];
         # inst_q[k] / inst_v[k] index robot k's layout within its model instance's q / v.
-        nq = plant.num_positions()
         self._gather = np.zeros((K, NQ + NV), dtype=int)
         self._inst_q = np.zeros((K, NQ), dtype=int)
         self._inst_v = np.zeros((K, NV), dtype=int)
@@ -174,7 +175,7 @@ class EnvWorld:
             q_idx = np.concatenate([np.arange(qs, qs + 7), h.q_indices(plant)])
             v_idx = np.concatenate([np.arange(vs, vs + 6), h.v_indices(plant)])
             self._gather[k] = np.concatenate([q_idx, nq + v_idx])
-            in_q = plant.GetPositionsFromArray(h.model, np.arange(nq, dtype=float)).astype(int)
+            in_q = model_q[k]
             in_v = plant.GetVelocitiesFromArray(
                 h.model, np.arange(plant.num_velocities(), dtype=float)).astype(int)
             self._inst_q[k] = [int(np.flatnonzero(in_q == i)[0]) for i in q_idx]

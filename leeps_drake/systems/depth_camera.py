@@ -13,11 +13,11 @@ depth_buffer[:, -2]): latency_frames = 1.
 
 Headless, RenderEngineVtk draws through Mesa's llvmpipe, which by default hands each frame to one
 rasterizer thread per core and waits for them: for frames this small the hand-off costs more than
-it saves, and a training worker already keeps its core busy. `vtk_engine` (and `add_vtk_renderer`,
-which uses it) therefore sets LP_NUM_THREADS=0 (rasterize in the calling thread) unless the
-environment already sets it; it must be in place before the process's first GL context. One frame over the combined course
-0.56 ms against 0.84 ms with the default 2 threads, over flat ground 0.81-0.89 against 0.99 ms
-(interleaved A/B, 2 cores, 2026-12-25).
+it saves, and a training worker already keeps its core busy. `vtk_engine` (and
+`add_vtk_renderer`, which uses it) therefore sets LP_NUM_THREADS=0 (rasterize in the calling
+thread) unless the environment already sets it; it must be in place before the process's first
+GL context. One frame over the combined course 0.56 ms against 0.84 ms with the default 2
+threads, over flat ground 0.81-0.89 against 0.99 ms (interleaved A/B, 2 cores, 2026-12-25).
 """
 
 import os
