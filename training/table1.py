@@ -51,7 +51,7 @@ def sweep(run, kind: str, step: float, threshold: float, patience: int) -> dict:
     """run(kind, d) -> evaluate's result dict, at d = 0, step, ... 1 until `patience` in a row
     fall below `threshold`. Returns the cells and the hardest d that reached it (None: none)."""
     n = int(round(1.0 / step))
-    diffs = [min(1.0, k * step) for k in range(n + 1)]
+    diffs = [min(1.0, round(k * step, 9)) for k in range(n + 1)]  # 0.3, not 0.30000000000000004
     if diffs[-1] < 1.0:
         diffs.append(1.0)
     cells, best, misses = [], None, 0

@@ -15,14 +15,14 @@ def fake(successes):
     calls = []
 
     def run(kind, d):
-        calls.append(round(d, 6))
-        return {"kind": kind, "difficulty": d, "success": successes(round(d, 6))}
+        calls.append(d)  # the swept values themselves: 0.3, not 0.30000000000000004
+        return {"kind": kind, "difficulty": d, "success": successes(d)}
     return run, calls
 
 
 def test_the_sweep_keeps_the_hardest_pass_and_stops_after_patience_misses():
     table = {0.0: 1.0, 0.1: 0.8, 0.2: 0.4, 0.3: 0.6, 0.4: 0.2, 0.5: 0.1, 0.6: 0.9}
-    run, calls = fake(table.get)
+    run, calls = fake(table.__getitem__)
     r = table1.sweep(run, "barrier", 0.1, 0.5, 2)
     assert r["hardest"] == pytest.approx(0.3) and calls == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
     assert r["dimension"] == "31 cm"  # 0.10 + (0.80 - 0.10) * 0.3
