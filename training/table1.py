@@ -10,7 +10,7 @@ randomization, one fresh tile per episode) at d = 0, step, 2 step, ... up to 1, 
 `--patience` difficulties in a row fall below `--threshold`. A kind's row is the hardest d whose
 success rate reaches the threshold and its critical dimension there (terrain/ranges.py: barrier
 height, gap width, tunnel clearance, log width, the stepping stones' size and spacing, the rock
-jumbles' highest rock), or "none" if even d = 0 falls short. Success is evaluate.py's: the
+jumbles' highest rock, in cm to a millimetre), or "none" if no swept d reaches it. Success is evaluate.py's: the
 episode runs to its time limit and ends within the env's success_radius of the target. The
 paper's figures are the ones it reports for its A1 (cm); ours are measured on this env's
 terrains, whose layouts are our own, so a row compares skill on like obstacles, not on the same
@@ -39,9 +39,9 @@ KINDS = list(PAPER)
 
 
 def dimension(kind: str, difficulty: float) -> str:
-    """The kind's critical dimension at `difficulty`, in cm (the stepping stones: size x
-    spacing, as the paper writes them)."""
-    cm = lambda r: f"{100.0 * r.at(difficulty):.0f}"  # noqa: E731
+    """The kind's critical dimension at `difficulty`, in cm to one decimal (the stepping
+    stones: size x spacing, as the paper writes them)."""
+    cm = lambda r: f"{100.0 * r.at(difficulty):.1f}"  # noqa: E731
     if kind == "stepping_stones":
         return f"{cm(RANGES[kind])} x {cm(STONE_SPACING)} cm"
     return f"{cm(RANGES[kind])} cm"
@@ -89,15 +89,19 @@ def main(argv=None):
     try:
         unknown = [k for k in kinds if k not in PAPER]
         if unknown:
-            raise ValueError(f"unknown or non-parkour kind(s) {', '.join(unknown)} in --kinds; "
-                             f"known: {', '.join(KINDS)}")
-        check_number("--step", args.step, low=0.0, high=1.0, low_open=True)
+            raise ValueError(f"unknown or non-parkour kind(s) {', '.join(map(repr, unknown))} "
+                             f"in --kinds; known: {', '.join(KINDS)}")
+        if len(set(kinds)) < len(kinds):
+            raise ValueError(f"--kinds names a kind twice: {args.kinds}")
+        check_number("--step", args.step, low=0.01, high=1.0)
         check_number("--episodes", args.episodes, low=1, integer=True)
         check_number("--threshold", args.threshold, low=0.0, high=1.0, low_open=True)
         check_number("--patience", args.patience, low=1, integer=True)
         check_number("--num-envs", args.num_envs, low=1, integer=True)
         if not args.policy.is_file():
             raise ValueError(f"policy file {args.policy} does not exist")
+        if args.out is not None and not args.out.parent.is_dir():
+            raise ValueError(f"--out {args.out}: its folder does not exist")
         ckpt = load_policy_checkpoint(args.policy, students=True)
     except ValueError as e:
         raise SystemExit(f"table1.py: error: {e}")

@@ -25,7 +25,7 @@ def test_the_sweep_keeps_the_hardest_pass_and_stops_after_patience_misses():
     run, calls = fake(table.__getitem__)
     r = table1.sweep(run, "barrier", 0.1, 0.5, 2)
     assert r["hardest"] == pytest.approx(0.3) and calls == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
-    assert r["dimension"] == "31 cm"  # 0.10 + (0.80 - 0.10) * 0.3
+    assert r["dimension"] == "31.0 cm"  # 0.10 + (0.80 - 0.10) * 0.3
     assert len(r["cells"]) == 6
 
 
@@ -39,7 +39,8 @@ def test_a_step_that_does_not_divide_one_still_ends_at_one():
     run, calls = fake(lambda d: 1.0)
     r = table1.sweep(run, "stepping_stones", 0.3, 0.5, 2)
     assert calls == [0.0, 0.3, 0.6, 0.9, 1.0] and r["hardest"] == 1.0
-    assert r["dimension"] == "18 x 25 cm"  # the hardest stones, as the paper writes 20 x 20
+    assert r["dimension"] == "18.0 x 25.0 cm"  # the hardest stones, as the paper writes 20 x 20
+    assert table1.dimension("rock_jumbles", 0.7) == "22.5 cm"  # 0.05 + 0.25 * 0.7, not 22
 
 
 def test_the_command_writes_its_table_and_refuses_bad_input(tmp_path, capsys):
@@ -53,7 +54,9 @@ def test_the_command_writes_its_table_and_refuses_bad_input(tmp_path, capsys):
     assert 1 <= len(saved["rows"][0]["cells"]) <= 2 and saved["paper"]["barrier"] == "75 cm"
     assert "| barrier |" in capsys.readouterr().out
     for bad, culprit in ((["--kinds", "stairs"], "non-parkour kind"),
-                         (["--step", "0"], "--step"), (["--threshold", "2"], "--threshold")):
+                         (["--kinds", "gap,gap"], "twice"), (["--step", "0.001"], "--step"),
+                         (["--threshold", "2"], "--threshold"),
+                         (["--out", str(tmp_path / "no" / "t.json")], "folder does not exist")):
         with pytest.raises(SystemExit, match=culprit):
             table1.main(["--policy", str(smoke_run / "last.pt"), *bad])
     with pytest.raises(SystemExit, match="does not exist"):
