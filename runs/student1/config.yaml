@@ -163,7 +163,7 @@ dagger:
   teacher_adapted_latent: true
   train_adaptation: true
   train_estimator: false
-iterations: 6000
+iterations: 9000
 workers: 2
 malloc: auto
 seed: 1
