@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.tree import PdControllerGains
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from env_speed import timed  # noqa: E402 (benchmarks/, this script's folder)
 from leeps_drake.config import TERRAIN_KINDS  # noqa: E402
 from leeps_drake.env import EnvConfig  # noqa: E402
 from leeps_drake.env_instance import EnvWorld, standing_q  # noqa: E402
@@ -142,13 +142,10 @@ def main() -> None:
     seconds = {k: [] for k in layouts}
     for r in range(args.rounds):
         for k in (list(layouts) if r % 2 == 0 else list(layouts)[::-1]):
-            t0 = time.perf_counter()
-            for _ in range(10):
-                layouts[k].step()
-            seconds[k].append((time.perf_counter() - t0) / (10 * layouts[k].num_robots))
-    own = np.array(next(iter(seconds.values())))
+            seconds[k].append(timed(layouts[k].step, 10) / (10 * layouts[k].num_robots))
+    own_s = np.array(next(iter(seconds.values())))
     for k, v in seconds.items():
-        q = np.percentile(own / np.array(v), [25, 50, 75])
+        q = np.percentile(own_s / np.array(v), [25, 50, 75])
         print(f"  {k:22s} {1e6 * np.median(v):6.0f} us   own / it {q[1]:.2f} "
               f"(IQR {q[0]:.2f}-{q[2]:.2f}); solver failures {layouts[k].failures}")
 
